@@ -56,6 +56,7 @@ bench:  ## end-to-end benchmarks (not part of make test)
 demo:  ## install (with the language model and pictures), then plan an English command and draw it
 	$(PIP) install --disable-pip-version-check "maturin>=1.9,<2"
 	$(PIP_INSTALL) -e ".[lang,viz]"
+	mkdir -p demo-out
 	$(PY) -m apmdp.cli plan "$(DEMO_COMMAND)" --world e1 \
 	  --png demo-out/plan.png --html demo-out/plan.html
 

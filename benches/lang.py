@@ -25,8 +25,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from apmdp._fileio import atomic_write_text
 from apmdp.lang import DEFAULT_MODEL, load_model
-from apmdp.lang.corpus import Pair, atomic_write_text, read_corpus
+from apmdp.lang.corpus import Pair, read_corpus
 from apmdp.lang.evaluate import (
     EvalResult,
     SemanticJudge,
@@ -258,6 +259,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"corpus not found at {args.corpus} (set APMDP_SHARED or --corpus)", file=sys.stderr)
         return 2
     jobs_dir = args.out / "jobs"
+    jobs_dir.mkdir(parents=True, exist_ok=True)
+    args.errors_dir.mkdir(parents=True, exist_ok=True)
     for name in args.jobs.split(","):
         job = JOBS[name.strip()]
         if args.max_folds:

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import sys
 import tempfile
@@ -30,6 +29,7 @@ import numpy as np
 
 import apmdp
 from apmdp import worlds
+from apmdp._fileio import atomic_write_text
 from apmdp.bench.tasks import draw_propositions
 from apmdp.env.prism import mask_expression
 from apmdp.ltl import Formula, parse, prop, to_automaton
@@ -252,9 +252,7 @@ def main(argv: list[str] | None = None) -> int:
         print(_summary("all kinds   ", mixed) + "  (targets: 90 backups, 86 time)")
         print(_summary("rooms/floors", high) + "  (targets: 100 and 100)")
     if args.json is not None:
-        tmp = args.json.with_name(args.json.name + ".tmp")
-        tmp.write_text(json.dumps(out, indent=1))
-        os.replace(tmp, args.json)
+        atomic_write_text(args.json, json.dumps(out, indent=1))
     return 0
 
 

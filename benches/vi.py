@@ -28,6 +28,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import apmdp
+from apmdp._fileio import atomic_write_text
 from numpy_vi import jacobi_min_steps
 
 SHAPES = {10_000: (25, 20, 20), 100_000: (50, 50, 40), 1_000_000: (100, 100, 100)}
@@ -194,10 +195,8 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(json.dumps(row))
         if args.out is not None:
             # written to a temporary name and renamed: never a half-written file
-            tmp = args.out.with_name(args.out.name + ".tmp")
-            tmp.parent.mkdir(parents=True, exist_ok=True)
-            tmp.write_text("\n".join(lines) + "\n")
-            tmp.replace(args.out)
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(args.out, "\n".join(lines) + "\n")
         if args.json:
             print(json.dumps(row), flush=True)
         else:

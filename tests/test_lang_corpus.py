@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from apmdp.errors import CorpusError
+from apmdp.errors import CorpusError, OutputFileError
 from apmdp.lang.corpus import (
     Pair,
     formula_tokens,
@@ -84,6 +84,9 @@ def test_corpus_errors(tmp_path: Path) -> None:
 def test_pairs_roundtrip_and_errors(tmp_path: Path) -> None:
     pairs = [Pair("go to the kitchen", "F ( kitchen )"), Pair("avoid x", "G ( ~ ( x ) )")]
     path = tmp_path / "sub" / "pairs.tsv"
+    with pytest.raises(OutputFileError, match="does not exist"):
+        write_pairs(path, pairs)  # writers never create folders
+    path.parent.mkdir()
     write_pairs(path, pairs)
     assert read_pairs(path) == pairs
     assert [p.name for p in path.parent.iterdir()] == ["pairs.tsv"]  # no temp file left

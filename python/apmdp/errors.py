@@ -20,6 +20,7 @@ __all__ = [
     "InvalidArgumentError",
     "InvalidModelError",
     "MissingDependencyError",
+    "OutputFileError",
     "ParseError",
     "PlanCheckError",
     "RoomSplitError",
@@ -115,6 +116,24 @@ class CheckpointError(ApmdpError, ValueError):
 
 class TranslationError(ApmdpError, ValueError):
     """A command cannot be translated to LTL (e.g. it names none of the world's places)."""
+
+
+class OutputFileError(ApmdpError, ValueError):
+    """A file apmdp was asked to write cannot be written there, and nothing was changed.
+
+    Raised for a destination that is not a regular file or a new name (a directory, a
+    block device, a socket, a FIFO without a reader), a missing or non-folder parent,
+    and an output folder that is a file or is held by another run.
+
+    Attributes:
+        path: The destination as given.
+        kind: What is there (``"directory"``, ``"FIFO"``, ``"missing folder"``, ...).
+    """
+
+    def __init__(self, message: str, path: object = None, kind: str | None = None) -> None:
+        super().__init__(message)
+        self.path = path
+        self.kind = kind
 
 
 class MissingDependencyError(ApmdpError, ImportError):

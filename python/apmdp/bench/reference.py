@@ -19,7 +19,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from apmdp.bench.files import write_json_atomic, write_text_atomic
+from apmdp.bench.files import output_folder, write_json_atomic, write_text_atomic
 from apmdp.errors import InvalidArgumentError
 
 __all__ = ["REFERENCE_METHODS", "read_reference", "replay_reference"]
@@ -157,7 +157,7 @@ def replay_reference(
     summary = _summary(table, objective, options)
     result = {"rows": table, "summary": summary}
     if out_dir is not None:
-        out = Path(out_dir)
+        out = output_folder(out_dir)
         write_json_atomic(out / "reference.json", result)
         write_text_atomic(out / "reference.csv", _csv(table))
         write_text_atomic(out / "reference.md", reference_markdown(result))

@@ -5,14 +5,18 @@ Files in the output folder (all written atomically):
 - ``run.json``: the settings, written first; a resumed run must match them.
 - ``tasks.json``: the generated tasks (with their optimal plan lengths).
 - ``tasks.csv``: one row per task and method, rewritten after every finished task, so an
-  interrupted run keeps every finished row (``--resume`` then runs only the rest).
+  interrupted run keeps every finished row (``--resume`` then runs only the rest). A
+  resumed run drops a torn last line (one without its end of line, which this writer never
+  leaves) with a warning on stderr and runs its task again; any other damage to
+  ``tasks.csv`` or ``run.json`` is an error naming the file and the line.
+- ``.apmdp-bench.lock``: held (``fcntl.flock``) while a run writes into the folder; a
+  second run on the same folder is refused at once instead of redoing the same work.
 - ``summary.json``, ``summary.md``: see :mod:`apmdp.bench.summary`.
 - ``cdf_time.png``, ``cdf_backups.png``, ``cdf_ratios.png``: see :mod:`apmdp.bench.figures`.
 """
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import resource
@@ -25,8 +29,18 @@ from typing import Any
 
 import numpy as np
 
+from apmdp._messages import quote
 from apmdp.bench.executors import execute
-from apmdp.bench.files import ordered, read_rows, write_json_atomic, write_rows, write_text_atomic
+from apmdp.bench.files import (
+    ordered,
+    output_folder,
+    read_json,
+    read_rows_torn,
+    run_lock,
+    write_json_atomic,
+    write_rows,
+    write_text_atomic,
+)
 from apmdp.bench.summary import summarize, summary_markdown
 from apmdp.bench.tasks import LEVELS, TEMPLATE_SETS, TaskSet, generate_tasks
 from apmdp.errors import InvalidArgumentError
@@ -190,85 +204,148 @@ def run_benchmark(
 
     Raises:
         InvalidArgumentError: a bad option, an unknown method, or a folder holding another
-            run (or, with ``resume``, a run with other settings).
+            run (or, with ``resume``, a run with other settings, or a damaged ``run.json``
+            or ``tasks.csv``).
+        OutputFileError: ``out_dir`` is not a folder, or another run holds its lock.
     """
     from apmdp.plan import METHODS
 
     methods = tuple(methods)
     if not methods or any(m not in METHODS for m in methods) or len(set(methods)) != len(methods):
         raise InvalidArgumentError(
-            f"methods is {list(methods)!r}, expected distinct names from {', '.join(METHODS)}"
+            f"methods is {quote(list(methods))}, expected distinct names from {', '.join(METHODS)}"
         )
     if templates not in TEMPLATE_SETS:
         raise InvalidArgumentError(
-            f"templates is {templates!r}, expected one of {', '.join(TEMPLATE_SETS)}"
+            f"templates is {quote(templates)}, expected one of {', '.join(TEMPLATE_SETS)}"
         )
     options = dict(plan_options or {})
-    out = Path(out_dir)
-    seed_value: Any = seed if isinstance(seed, int | None) else "generator"
-    t_gen = time.perf_counter()
-    if taskset is None:
-        taskset = generate_tasks(world, n_tasks, seed=seed, templates=templates, levels=levels)
-    elif len(taskset.tasks) != n_tasks:
-        raise InvalidArgumentError(
-            f"taskset has {len(taskset.tasks)} tasks but n_tasks is {n_tasks}"
-        )
-    gen_seconds = time.perf_counter() - t_gen
-    settings: dict[str, Any] = {
-        "world": world.name if world_spec is None else world_spec,
-        "world_name": world.name,
-        "cells": int(world.n_cells),
-        "n_tasks": n_tasks,
-        "seed": seed_value,
-        "objective": objective,
-        "methods": list(methods),
-        "templates_name": templates,
-        "templates": list(taskset.templates),
-        "levels": list(taskset.levels),
-        "plan_options": options,
-        "jobs": jobs,
-        "executor": executor,
-        "repeat": repeat,
-        "generation_seconds": round(gen_seconds, 3),
-        "rejected_draws": {
-            "satisfied_at_start": taskset.rejected_satisfied,
-            "infeasible": taskset.rejected_infeasible,
-        },
-        "time_metric": (
-            "stats.seconds total minus the independent plan check; fastest of `repeat`; "
-            "task alphabet precomputed, method order rotated per task"
-        ),
-        "backup_metric": "stats.backups (Bellman updates of one state); paper count beside",
-        "apmdp": _source_version(),
-        "python": platform.python_version(),
-        "machine": f"{platform.machine()} {platform.system()}, {os.cpu_count()} CPUs",
-    }
-    rows: list[dict[str, Any]] = []
-    run_json = out / "run.json"
-    if (out / "tasks.csv").exists() or run_json.exists():
-        if not resume:
+    out = output_folder(out_dir)  # before the tasks are drawn: a bad --out fails at once
+    with run_lock(out):
+        seed_value: Any = seed if isinstance(seed, int | None) else "generator"
+        t_gen = time.perf_counter()
+        if taskset is None:
+            taskset = generate_tasks(world, n_tasks, seed=seed, templates=templates, levels=levels)
+        elif len(taskset.tasks) != n_tasks:
             raise InvalidArgumentError(
-                f"output folder {str(out)!r} already holds a run: pass resume (--resume) "
-                "to continue it, or choose another folder"
+                f"taskset has {len(taskset.tasks)} tasks but n_tasks is {n_tasks}"
             )
-        if run_json.exists():
-            old = json.loads(run_json.read_text(encoding="utf-8"))
-            diff = [k for k in RESUME_KEYS if old.get(k) != settings.get(k)]
-            if diff:
-                raise InvalidArgumentError(
-                    f"cannot resume {str(out)!r}: settings differ in {', '.join(diff)} "
-                    f"({', '.join(f'{k}: {old.get(k)!r} vs {settings.get(k)!r}' for k in diff)})"
-                )
-        if (out / "tasks.csv").exists():
-            rows = [r for r in read_rows(out / "tasks.csv") if r["method"] in methods]
-    out.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(run_json, settings)
+        gen_seconds = time.perf_counter() - t_gen
+        settings: dict[str, Any] = {
+            "world": world.name if world_spec is None else world_spec,
+            "world_name": world.name,
+            "cells": int(world.n_cells),
+            "n_tasks": n_tasks,
+            "seed": seed_value,
+            "objective": objective,
+            "methods": list(methods),
+            "templates_name": templates,
+            "templates": list(taskset.templates),
+            "levels": list(taskset.levels),
+            "plan_options": options,
+            "jobs": jobs,
+            "executor": executor,
+            "repeat": repeat,
+            "generation_seconds": round(gen_seconds, 3),
+            "rejected_draws": {
+                "satisfied_at_start": taskset.rejected_satisfied,
+                "infeasible": taskset.rejected_infeasible,
+            },
+            "time_metric": (
+                "stats.seconds total minus the independent plan check; fastest of `repeat`; "
+                "task alphabet precomputed, method order rotated per task"
+            ),
+            "backup_metric": "stats.backups (Bellman updates of one state); paper count beside",
+            "apmdp": _source_version(),
+            "python": platform.python_version(),
+            "machine": f"{platform.machine()} {platform.system()}, {os.cpu_count()} CPUs",
+        }
+        return _run_locked(
+            world,
+            out,
+            taskset,
+            settings,
+            methods=methods,
+            objective=objective,
+            options=options,
+            jobs=jobs,
+            executor=executor,
+            address=address,
+            world_spec=world_spec,
+            resume=resume,
+            progress=progress,
+            figures=figures,
+            repeat=repeat,
+        )
+
+
+def _resume_rows(
+    out: Path, settings: Mapping[str, Any], methods: Sequence[str], resume: bool
+) -> list[dict[str, Any]]:
+    """The finished rows of the run already in ``out`` (none for a fresh folder)."""
+    run_json, tasks_csv = out / "run.json", out / "tasks.csv"
+    if not (tasks_csv.exists() or run_json.exists()):
+        return []
+    if not resume:
+        raise InvalidArgumentError(
+            f"output folder {quote(out)} already holds a run: pass resume (--resume) "
+            "to continue it, or choose another folder"
+        )
+    if run_json.exists():
+        old = read_json(run_json, "run settings")
+        if not isinstance(old, dict):
+            raise InvalidArgumentError(
+                f"cannot resume {quote(out)}: run.json holds a {type(old).__name__}, "
+                "not the run's settings"
+            )
+        diff = [k for k in RESUME_KEYS if old.get(k) != settings.get(k)]
+        if diff:
+            detail = ", ".join(
+                f"{k}: {quote(old.get(k))} vs {quote(settings.get(k))}" for k in diff
+            )
+            raise InvalidArgumentError(
+                f"cannot resume {quote(out)}: settings differ in {', '.join(diff)} ({detail})"
+            )
+    if not tasks_csv.exists():
+        return []
+    rows, torn = read_rows_torn(tasks_csv)
+    if torn is not None:
+        print(
+            f"apmdp bench: warning: {quote(tasks_csv)} line {torn} is torn (cut before its "
+            "end of line): dropped; its task runs again",
+            file=sys.stderr,
+        )
+    latest = {(int(r["task"]), str(r["method"])): r for r in rows if r["method"] in methods}
+    return list(latest.values())
+
+
+def _run_locked(
+    world: Any,
+    out: Path,
+    taskset: TaskSet,
+    settings: dict[str, Any],
+    *,
+    methods: tuple[str, ...],
+    objective: str,
+    options: dict[str, Any],
+    jobs: int,
+    executor: str,
+    address: str | None,
+    world_spec: str | None,
+    resume: bool,
+    progress: bool,
+    figures: bool,
+    repeat: int,
+) -> BenchRun:
+    rows = _resume_rows(out, settings, methods, resume)
+    write_json_atomic(out / "run.json", settings)
     write_json_atomic(out / "tasks.json", taskset.to_json())
+    indices = {t.index for t in taskset.tasks}
     done_methods: dict[int, set[str]] = {}
     for r in rows:
         done_methods.setdefault(int(r["task"]), set()).add(str(r["method"]))
-    done = {i for i, ms in done_methods.items() if ms >= set(methods)}
-    rows = [r for r in rows if int(r["task"]) in done]
+    done = {i for i, ms in done_methods.items() if ms >= set(methods) and i in indices}
+    rows = ordered((r for r in rows if int(r["task"]) in done), methods)
     todo = [t for t in taskset.tasks if t.index not in done]
     bar = _progress(len(taskset.tasks), len(done), progress, f"bench {settings['world']}")
     try:

@@ -25,7 +25,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from apmdp.bench.files import write_json_atomic, write_text_atomic
+from apmdp.bench.files import output_folder, read_json, write_json_atomic, write_text_atomic
 from apmdp.bench.tasks import LEVELS, generate_tasks, taskset_from_json
 from apmdp.errors import InvalidArgumentError
 
@@ -62,7 +62,7 @@ def _child(argv: Sequence[str]) -> int:
     p.add_argument("--tasks-file", type=Path, required=True, help="tasks.json of the world")
     a = p.parse_args(argv)
     cfg = json.loads(a.config)
-    taskset = taskset_from_json(json.loads(a.tasks_file.read_text(encoding="utf-8")))
+    taskset = taskset_from_json(read_json(a.tasks_file, "tasks file"))
     t0 = time.perf_counter()
     world = load_world(a.world)
     world.to_mdp()  # the level-0 MDP both planners use, built once
@@ -75,6 +75,7 @@ def _child(argv: Sequence[str]) -> int:
         "rss_after_world_mb": _current_rss_mb(),
         "peak_rss_after_world_mb": _rss_mb(),
     }
+    output_folder(a.out)
     write_json_atomic(a.out / "child.json", info)
     run = run_benchmark(
         world,
@@ -164,7 +165,7 @@ def _collect(out: Path, spec: str, method: str, elapsed: float, rc: int | None) 
 
     info: dict[str, Any] = {}
     if (out / "child.json").exists():
-        info = json.loads((out / "child.json").read_text(encoding="utf-8"))
+        info = read_json(out / "child.json", "child report")
     rows = read_rows(out / "tasks.csv") if (out / "tasks.csv").exists() else []
     solved = [r for r in rows if r["status"] == "solved"]
     secs = sorted(float(r["seconds"]) for r in solved)
@@ -244,7 +245,7 @@ def run_scaling(
     for s in specs:
         if not isinstance(s, str) or not (GRID_SPEC.match(s) or Path(s).suffix or s.isalnum()):
             raise InvalidArgumentError(f"bad world spec {s!r}")
-    out = Path(out_dir)
+    out = output_folder(out_dir)
     cfg = {
         "tasks": n_tasks,
         "seed": seed,
@@ -257,7 +258,7 @@ def run_scaling(
     }
     table = []
     for spec in specs:
-        tasks_file = out / _slug(spec) / "tasks.json"
+        tasks_file = output_folder(out / _slug(spec)) / "tasks.json"
         gen_seconds = _generate(spec, tasks_file, cfg) if not tasks_file.exists() else None
         for method in methods:
             child_out = out / _slug(spec) / method

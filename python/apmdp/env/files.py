@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
@@ -364,21 +363,19 @@ def save_world(world: World, path: str | os.PathLike[str]) -> None:
         world: The world.
         path: Destination, ``.toml`` or ``.json``.
 
+    A new file gets the mode the umask gives, an overwritten one keeps its mode, and a
+    symlink's target is written (see :mod:`apmdp._fileio`).
+
     Raises:
-        WorldFileError: An unknown extension or an unwritable folder.
+        WorldFileError: An unknown extension.
+        OutputFileError: The destination is a directory, device, FIFO or socket, or its
+            folder does not exist.
+        OSError: Writing failed (full disk, permissions); the old file is unchanged.
     """
+    from apmdp._fileio import atomic_write_text
+
     p = Path(path)
     suffix = _suffix(p)
     data = world_to_dict(world)
     text = to_toml(data) if suffix == ".toml" else json.dumps(data, indent=2) + "\n"
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
-    except OSError as exc:
-        raise WorldFileError(f"cannot write world file {str(p)!r}: {exc.strerror}") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_text(p, text)

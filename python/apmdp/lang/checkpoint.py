@@ -19,8 +19,8 @@ from typing import Any
 
 import torch
 
+from apmdp._fileio import atomic_write_bytes, read_bytes_limited
 from apmdp.errors import CheckpointError
-from apmdp.lang.corpus import atomic_write_bytes
 from apmdp.lang.model import ModelConfig, Seq2Seq
 from apmdp.lang.tokens import SPECIALS, Vocab
 from apmdp.lang.translator import Translator
@@ -108,15 +108,7 @@ def load_checkpoint(path: str | os.PathLike[str]) -> Translator:
             config.
     """
     p = Path(path)
-    try:
-        size = p.stat().st_size
-        if size > MAX_CHECKPOINT_BYTES:
-            raise CheckpointError(
-                f"checkpoint {str(p)!r} has {size} bytes, over the limit {MAX_CHECKPOINT_BYTES}"
-            )
-        data = p.read_bytes()
-    except OSError as exc:
-        raise CheckpointError(f"cannot read checkpoint {str(p)!r}: {exc.strerror}") from exc
+    data = read_bytes_limited(p, MAX_CHECKPOINT_BYTES, what="checkpoint", error=CheckpointError)
     try:
         payload = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
     except Exception as exc:

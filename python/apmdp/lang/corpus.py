@@ -8,19 +8,20 @@ syntax (``~`` negation, sometimes glued to a proposition as in ``~blue_room``).
 The corpus writes "go to x and always avoid y" as ``F ( x ) & ~ ( y )`` (original files) or
 ``F ( x & ~y )`` (augmented files); the *intent gold* rewrites exactly these two patterns to
 ``F ( x ) & G ( ~ ( y ) )``. Nothing in this module is tied to the shared folder: every path
-is an argument.
+is an argument. (``atomic_write_bytes`` / ``atomic_write_text`` are re-exported from
+:mod:`apmdp._fileio`, where every writer of apmdp takes them.)
 """
 
 from __future__ import annotations
 
 import os
 import re
-import tempfile
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+from apmdp._fileio import atomic_write_bytes, atomic_write_text, read_bytes_limited
 from apmdp.errors import CorpusError
 
 __all__ = [
@@ -77,20 +78,11 @@ def read_lines(path: str | os.PathLike[str]) -> list[str]:
         CorpusError: the file is missing, too large, not UTF-8, or has a NUL byte.
     """
     p = Path(path)
+    data = read_bytes_limited(p, MAX_CORPUS_BYTES, what="corpus file", error=CorpusError)
     try:
-        size = p.stat().st_size
-    except OSError as exc:
-        raise CorpusError(f"cannot read corpus file {str(p)!r}: {exc.strerror}") from exc
-    if size > MAX_CORPUS_BYTES:
-        raise CorpusError(
-            f"corpus file {str(p)!r} has {size} bytes, more than the limit {MAX_CORPUS_BYTES}"
-        )
-    try:
-        text = p.read_text(encoding="utf-8")
+        text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise CorpusError(f"corpus file {str(p)!r} is not UTF-8 (byte offset {exc.start})") from exc
-    except OSError as exc:
-        raise CorpusError(f"cannot read corpus file {str(p)!r}: {exc.strerror}") from exc
     if "\x00" in text:
         raise CorpusError(f"corpus file {str(p)!r} contains a NUL byte: not a text file")
     lines = text.splitlines()
@@ -205,40 +197,6 @@ def write_pairs(path: str | os.PathLike[str], pairs: Iterable[Pair]) -> None:
                 raise CorpusError(f"cannot write {text[:60]!r} to a TSV: it has a tab/newline")
         lines.append(f"{pair.sentence}\t{pair.formula}\n")
     atomic_write_text(path, "".join(lines))
-
-
-def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename.
-
-    Args:
-        path: the destination.
-        text: the content (UTF-8).
-    """
-    atomic_write_bytes(path, text.encode("utf-8"))
-
-
-def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename.
-
-    Args:
-        path: the destination.
-        data: the content.
-    """
-    dest = Path(path)
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, dest)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 _TOKEN = re.compile(r"\(|\)|<->|->|[~!&|]|[A-Za-z_][A-Za-z0-9_]*|\"[^\"]*\"|\S")

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from apmdp.lang.corpus import atomic_write_text
+from apmdp._fileio import atomic_write_text
 from apmdp.lang.lifting import Lexicon
 from apmdp.lang.translator import Example, make_target
 

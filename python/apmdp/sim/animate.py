@@ -10,7 +10,7 @@ import io
 import os
 from typing import Any
 
-from apmdp.lang.corpus import atomic_write_bytes
+from apmdp._fileio import atomic_write_bytes
 from apmdp.sim.flight import Flight
 
 __all__ = ["flight_frames", "save_flight_html", "save_gif", "step_text"]

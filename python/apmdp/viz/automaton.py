@@ -13,7 +13,7 @@ import os
 from collections import deque
 from typing import Any
 
-from apmdp.lang.corpus import atomic_write_bytes
+from apmdp._fileio import atomic_write_bytes
 from apmdp.viz._deps import require
 from apmdp.viz.png import figure_bytes
 

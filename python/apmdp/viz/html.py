@@ -18,7 +18,7 @@ import os
 from collections.abc import Sequence
 from typing import Any
 
-from apmdp.lang.corpus import atomic_write_text
+from apmdp._fileio import atomic_write_text
 from apmdp.viz.scene import scene_of
 
 __all__ = ["Frame", "html_page", "save_html"]

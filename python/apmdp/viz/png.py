@@ -13,7 +13,7 @@ import os
 from collections.abc import Sequence
 from typing import Any
 
-from apmdp.lang.corpus import atomic_write_bytes
+from apmdp._fileio import atomic_write_bytes
 from apmdp.viz._deps import require
 from apmdp.viz.scene import Scene, scene_of
 
