@@ -202,6 +202,6 @@ def test_unwritable_picture_is_one_line(capsys: pytest.CaptureFixture[str], tmp_
     target = blocker / "plan.html"
     code = main(["plan", "--ltl", "F red_room", "--html", str(target)])
     out, err = capsys.readouterr()
-    assert code == 2 and out == ""
+    assert code == 2 and out.startswith("formula     F red_room")  # the plan is kept
     assert err.count("\n") == 1 and f"cannot write {str(target)!r}" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]

@@ -15,15 +15,16 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
+from apmdp._messages import one_line, quote
 from apmdp.bench.cli import register_bench
 from apmdp.cli_fly import register_fly
 from apmdp.cli_plan import register_plan
 from apmdp.cli_show import register_automaton, register_world
 from apmdp.errors import ApmdpError
 
-__all__ = ["REGISTRARS", "build_parser", "main"]
+__all__ = ["REGISTRARS", "ArgumentParser", "StdoutError", "build_parser", "main"]
 
 Subparsers = Any  # argparse._SubParsersAction (private type)
 
@@ -130,8 +131,9 @@ def _cmd_lang_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_lang_eval(args: argparse.Namespace) -> int:
+    from apmdp._fileio import atomic_write_text
     from apmdp.lang import load_model
-    from apmdp.lang.corpus import atomic_write_text, read_corpus, read_pairs
+    from apmdp.lang.corpus import read_corpus, read_pairs
     from apmdp.lang.evaluate import SemanticJudge, corpus_alphabet, score
 
     model = load_model(args.model)
@@ -241,13 +243,30 @@ REGISTRARS: list[Callable[[Subparsers], None]] = [
 ]
 
 
+class ArgumentParser(argparse.ArgumentParser):
+    """The parser of ``apmdp`` and its subcommands: a usage error is one line.
+
+    argparse prints the usage (often six lines or more) before its message; here the
+    message is one escaped, bounded line ``apmdp: error: ...`` with a pointer to
+    ``--help``, and the exit status is 2.
+    """
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``message`` as one line and exit with status 2.
+
+        Args:
+            message: argparse's message.
+        """
+        self.exit(2, f"apmdp: error: {one_line(message)} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``apmdp`` argument parser with every registered subcommand.
 
     Returns:
         The parser.
     """
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="apmdp", description="Planning with state abstractions for LTL tasks."
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -256,27 +275,113 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _say(line: str) -> None:
+    """Print one line on stderr; a broken stderr is ignored (there is nowhere else)."""
+    with contextlib.suppress(OSError, ValueError):
+        print(line, file=sys.stderr, flush=True)
+
+
+def _silence_stdout() -> None:
+    """Point stdout at devnull, so that the interpreter's last flush cannot fail again."""
+    with contextlib.suppress(AttributeError, OSError, ValueError):
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+
+
+class StdoutError(OSError):
+    """Standard output cannot be written (a full device, an I/O error)."""
+
+
+class _GuardedStdout:
+    """``sys.stdout`` during a command: a failed write says that it was standard output.
+
+    A closed pipe stays a ``BrokenPipeError`` (a quiet end with status 141).
+    """
+
+    def __init__(self, stream: Any) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return int(self._stream.write(text))
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise StdoutError(exc.errno, exc.strerror) from exc
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise StdoutError(exc.errno, exc.strerror) from exc
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+def _error(message: object) -> int:
+    _say(f"apmdp: error: {one_line(message)}")
+    return 2
+
+
+def _os_error(exc: OSError) -> int:
+    what = exc.strerror or str(exc) or type(exc).__name__
+    if isinstance(exc, StdoutError):
+        _silence_stdout()
+        return _error(f"cannot write to standard output: {what}")
+    if exc.filename is not None:
+        what = f"{quote(exc.filename)}: {what}"
+    return _error(what)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the ``apmdp`` command.
+    """Run the ``apmdp`` command: the one error boundary of the command line.
+
+    Every error of apmdp's hierarchy (:class:`~apmdp.errors.ApmdpError`) and every
+    ``OSError`` (an unwritable file, standard output on a full device) becomes one line
+    ``apmdp: error: ...`` on stderr, escaped and at most a few hundred characters, and
+    status 2. Ctrl-C ends with status 130 and one short line; a closed stdout (``apmdp
+    ... | head``) ends quietly with 141. Usage errors are one line and status 2.
 
     Args:
         argv: the arguments (default: ``sys.argv[1:]``).
 
     Returns:
-        The exit status: 0 on success, 2 on an apmdp error (message on stderr).
+        The exit status: the subcommand's (0 done, 1 no plan, ...), 2 on an error, 130 on
+        Ctrl-C, 141 when stdout was closed.
     """
-    args = build_parser().parse_args(argv)
+    stdout = sys.stdout
+    sys.stdout = _GuardedStdout(stdout)  # type: ignore[assignment]
     try:
-        return int(args.func(args))
-    except ApmdpError as exc:
-        print(f"apmdp: error: {exc}", file=sys.stderr)
-        return 2
+        args = build_parser().parse_args(argv)
+        status = int(args.func(args))
+        sys.stdout.flush()  # here, not at exit: a full stdout is an error of this command
+        return status
+    except KeyboardInterrupt:
+        try:
+            sys.stdout.flush()
+        except (OSError, ValueError):
+            _silence_stdout()
+        _say("apmdp: interrupted")
+        return 130
     except BrokenPipeError:
         # The reader went away (`apmdp plan ... | head`): stop quietly, as Unix tools do.
-        # Point stdout at devnull so the interpreter's final flush does not raise again.
-        with contextlib.suppress(AttributeError, OSError, ValueError):
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        _silence_stdout()
         return 141
+    except ApmdpError as exc:
+        return _error(exc)
+    except OSError as exc:
+        return _os_error(exc)
+    except SystemExit as exc:  # --help, or a usage error: its text must reach stdout too
+        if exc.code in (0, None):
+            try:
+                sys.stdout.flush()
+            except OSError as err:
+                return _os_error(err)
+        raise
+    finally:
+        sys.stdout = stdout
 
 
 if __name__ == "__main__":

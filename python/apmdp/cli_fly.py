@@ -14,7 +14,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from apmdp.cli_plan import add_task_arguments, parse_cell, resolve_task, resolve_world, writing
+from apmdp.cli_plan import (
+    Output,
+    add_task_arguments,
+    parse_cell,
+    resolve_task,
+    resolve_world,
+    write_outputs,
+)
 
 __all__ = ["register_fly"]
 
@@ -37,22 +44,25 @@ def _cmd_fly(args: argparse.Namespace) -> int:
         method=args.method,
         max_steps=args.max_steps,
     )
-    written = []
+    outputs: list[Output] = []
     title = f"{world.name}: {source.command or source.formula}"
     if args.gif:
-        with writing(args.gif):
-            save_gif(
-                world,
-                flight,
+        outputs.append(
+            (
                 args.gif,
-                title=f"{title}  ({flight.outcome})",
-                progress=not args.quiet and sys.stderr.isatty(),
+                lambda: save_gif(
+                    world,
+                    flight,
+                    args.gif,
+                    title=f"{title}  ({flight.outcome})",
+                    progress=not args.quiet and sys.stderr.isatty(),
+                ),
             )
-        written.append(str(args.gif))
+        )
     if args.html:
-        with writing(args.html):
-            save_flight_html(world, flight, args.html, command=source.command)
-        written.append(str(args.html))
+        outputs.append(
+            (args.html, lambda: save_flight_html(world, flight, args.html, command=source.command))
+        )
     if args.json:
         doc = {
             "command": source.command,
@@ -81,12 +91,12 @@ def _cmd_fly(args: argparse.Namespace) -> int:
         )
         checked = "; trajectory checked" if flight.checked else ""
         print(f"outcome   {flight.outcome}: {flight.reason} ({summary}){checked}")
-    for path in written:
-        print(f"wrote {path}", file=sys.stderr if args.json else sys.stdout)
+    # the animations after the flight is printed: one that cannot be written loses nothing
+    files = write_outputs(outputs, notes_to_stderr=args.json)
     if flight.outcome != "done":
         print(f"apmdp: flight {flight.outcome}: {flight.reason}", file=sys.stderr)
-        return 1
-    return 0
+        return files or 1
+    return files
 
 
 def register_fly(sub: Subparsers) -> None:

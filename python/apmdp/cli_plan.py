@@ -6,7 +6,9 @@ ever added under the same schema name, never renamed or removed.
 
 Exit status: 0 when solved, 1 when the task is infeasible, unsupported or over budget (one
 line on stderr says why; ``--json`` still prints the document), 2 on bad input (unknown
-world or name, a formula that does not parse, ...; one line on stderr).
+world or name, a formula that does not parse, a picture that cannot be written, ...; one
+line on stderr). Pictures are written after the plan is printed, so a picture that fails
+loses nothing.
 """
 
 from __future__ import annotations
@@ -15,12 +17,13 @@ import argparse
 import contextlib
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from apmdp.errors import InvalidArgumentError, TranslationError
+from apmdp._messages import one_line, quote
+from apmdp.errors import ApmdpError, InvalidArgumentError, TranslationError
 
 __all__ = [
     "SCHEMA",
@@ -30,6 +33,7 @@ __all__ = [
     "register_plan",
     "resolve_task",
     "resolve_world",
+    "write_outputs",
     "writing",
 ]
 
@@ -69,7 +73,39 @@ def writing(path: Path | str) -> Iterator[None]:
     try:
         yield
     except OSError as exc:
-        raise InvalidArgumentError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
+        raise InvalidArgumentError(f"cannot write {quote(path)}: {exc.strerror or exc}") from None
+
+
+#: An output file of a command: its path and the function that writes it.
+Output = tuple[Path, Callable[[], None]]
+
+
+def write_outputs(outputs: Sequence[Output], *, notes_to_stderr: bool) -> int:
+    """Write a command's files after its result was printed, so a failed file loses nothing.
+
+    Each file is tried; a success prints ``wrote PATH``, a failure one line
+    ``apmdp: error: cannot write ...`` on stderr.
+
+    Args:
+        outputs: The files, in order.
+        notes_to_stderr: Print the ``wrote`` lines on stderr (stdout holds JSON or DOT).
+
+    Returns:
+        0 when every file was written, 2 when one was not.
+    """
+    status = 0
+    for path, write in outputs:
+        try:
+            with writing(path):
+                write()
+        except ApmdpError as exc:
+            with contextlib.suppress(OSError, ValueError):
+                sys.stdout.flush()  # the result first, then the error, on a terminal too
+            print(f"apmdp: error: {one_line(exc)}", file=sys.stderr)
+            status = 2
+            continue
+        print(f"wrote {path}", file=sys.stderr if notes_to_stderr else sys.stdout)
+    return status
 
 
 def parse_cell(text: str | None, what: str = "--start") -> tuple[int, int, int] | None:
@@ -86,7 +122,7 @@ def parse_cell(text: str | None, what: str = "--start") -> tuple[int, int, int] 
     except ValueError:
         values = []
     if len(values) != 3:
-        raise InvalidArgumentError(f"{what} {text!r} is not a cell x,y,z (three integers)")
+        raise InvalidArgumentError(f"{what} {quote(text)} is not a cell x,y,z (three integers)")
     return values[0], values[1], values[2]
 
 
@@ -156,7 +192,7 @@ def resolve_task(
     names = sorted(world.places)
     if not names:
         raise TranslationError(
-            f"world {world.name!r} has no named places to ground {command!r}; give --ltl"
+            f"world {quote(world.name)} has no named places to ground {quote(command)}; give --ltl"
         )
     t0 = time.perf_counter()
     t = translate(command, propositions=names, model=model)
@@ -349,20 +385,23 @@ def _print_text(doc: dict[str, Any], out: Any) -> None:
         print(f"{'':<13}fallback: {fb}", file=out)
 
 
-def _write_pictures(args: argparse.Namespace, world: Any, doc: dict[str, Any]) -> list[str]:
-    written = []
+def _pictures(args: argparse.Namespace, world: Any, doc: dict[str, Any]) -> list[Output]:
     cells = [tuple(c) for c in doc["cells"]] if doc["status"] == "solved" else None
     title = f"{world.name}: {doc['formula']}"
+    outputs: list[Output] = []
     if args.png:
-        from apmdp.viz.png import save_png
 
-        with writing(args.png):
+        def png() -> None:
+            from apmdp.viz.png import save_png
+
             save_png(world, args.png, cells=cells, title=title)
-        written.append(str(args.png))
-    if args.html:
-        from apmdp.viz.html import save_html
 
-        with writing(args.html):
+        outputs.append((args.png, png))
+    if args.html:
+
+        def html() -> None:
+            from apmdp.viz.html import save_html
+
             save_html(
                 world,
                 args.html,
@@ -372,8 +411,9 @@ def _write_pictures(args: argparse.Namespace, world: Any, doc: dict[str, Any]) -
                 formula=doc["formula"],
                 command=doc["command"],
             )
-        written.append(str(args.html))
-    return written
+
+        outputs.append((args.html, html))
+    return outputs
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
@@ -399,17 +439,16 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         objective=args.objective,
         start=start,
     )
-    written = _write_pictures(args, world, doc)
     if args.json:
         print(json.dumps(doc, indent=1))
     else:
         _print_text(doc, sys.stdout)
-    for path in written:
-        print(f"wrote {path}", file=sys.stderr if args.json else sys.stdout)
+    # the pictures after the plan: a picture that cannot be written loses nothing printed
+    pictures = write_outputs(_pictures(args, world, doc), notes_to_stderr=args.json)
     if not result.solved:
-        print(f"apmdp: {doc['status']}: {doc['note'] or 'no plan'}", file=sys.stderr)
-        return 1
-    return 0
+        print(f"apmdp: {doc['status']}: {one_line(doc['note'] or 'no plan')}", file=sys.stderr)
+        return pictures or 1
+    return pictures
 
 
 def add_task_arguments(p: argparse.ArgumentParser, *, default_world: str) -> None:

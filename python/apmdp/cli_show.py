@@ -12,16 +12,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
 from apmdp.cli_plan import (
+    Output,
     automaton_summary,
     resolve_world,
     task_automaton,
     world_summary,
-    writing,
+    write_outputs,
 )
 
 __all__ = ["register_automaton", "register_world"]
@@ -50,19 +50,23 @@ def _world_document(world: Any) -> dict[str, Any]:
 def _cmd_world_show(args: argparse.Namespace) -> int:
     world = resolve_world(args.world)
     doc = _world_document(world)
-    written = []
+    outputs: list[Output] = []
     if args.png:
-        from apmdp.viz.png import save_png
 
-        with writing(args.png):
+        def png() -> None:
+            from apmdp.viz.png import save_png
+
             save_png(world, args.png, title=f"world {world.name}")
-        written.append(str(args.png))
-    if args.html:
-        from apmdp.viz.html import save_html
 
-        with writing(args.html):
+        outputs.append((args.png, png))
+    if args.html:
+
+        def html() -> None:
+            from apmdp.viz.html import save_html
+
             save_html(world, args.html, title=f"apmdp: world {world.name}")
-        written.append(str(args.html))
+
+        outputs.append((args.html, html))
     if args.json:
         print(json.dumps(doc, indent=1))
     else:
@@ -82,9 +86,7 @@ def _cmd_world_show(args: argparse.Namespace) -> int:
             if p["cells"]:
                 what.append("cells " + ", ".join(str(tuple(c)) for c in p["cells"]))
             print(f"  {name}: {'; '.join(what)} (level {p['level']})")
-    for path in written:
-        print(f"wrote {path}", file=sys.stderr if args.json else sys.stdout)
-    return 0
+    return write_outputs(outputs, notes_to_stderr=args.json)
 
 
 def _cmd_world_list(args: argparse.Namespace) -> int:
@@ -120,7 +122,7 @@ def register_world(sub: Subparsers) -> None:
 # -- apmdp automaton -------------------------------------------------------------------------
 def _cmd_automaton(args: argparse.Namespace) -> int:
     from apmdp import ltl
-    from apmdp.lang.corpus import atomic_write_text
+    from apmdp._fileio import atomic_write_text
 
     formula = ltl.parse(args.formula)
     if args.world is not None:
@@ -129,18 +131,18 @@ def _cmd_automaton(args: argparse.Namespace) -> int:
         aut = ltl.to_automaton(formula)
     doc = {"formula": str(formula), "world": args.world, **automaton_summary(aut)}
     doc["unsupported"] = aut.unsupported_reason
-    written = []
+    outputs: list[Output] = []
     if args.png:
-        from apmdp.viz.automaton import save_automaton_png
 
-        with writing(args.png):
+        def png() -> None:
+            from apmdp.viz.automaton import save_automaton_png
+
             save_automaton_png(aut, args.png)
-        written.append(str(args.png))
+
+        outputs.append((args.png, png))
     dot_to_stdout = args.dot is not None and str(args.dot) == "-"
     if args.dot is not None and not dot_to_stdout:
-        with writing(args.dot):
-            atomic_write_text(args.dot, aut.to_dot())
-        written.append(str(args.dot))
+        outputs.append((args.dot, lambda: atomic_write_text(args.dot, aut.to_dot())))
     if dot_to_stdout:
         print(aut.to_dot(), end="")
     elif args.json:
@@ -162,9 +164,7 @@ def _cmd_automaton(args: argparse.Namespace) -> int:
                     print(f"          {q} -> {e['to']}  {e['guard']}")
         if doc["unsupported"]:
             print(f"note      the planners refuse this task: {doc['unsupported']}")
-    for path in written:
-        print(f"wrote {path}", file=sys.stderr if (args.json or dot_to_stdout) else sys.stdout)
-    return 0
+    return write_outputs(outputs, notes_to_stderr=args.json or dot_to_stdout)
 
 
 def register_automaton(sub: Subparsers) -> None:

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from apmdp._messages import quote
 from apmdp.errors import InvalidArgumentError
 
 __all__ = ["register_bench"]
@@ -32,7 +33,7 @@ def _rows(text: str | None) -> list[int] | None:
             elif part:
                 out.append(int(part))
         except ValueError:
-            raise InvalidArgumentError(f"--rows: bad range {part!r} (e.g. 0-10,20)") from None
+            raise InvalidArgumentError(f"--rows: bad range {quote(part)} (e.g. 0-10,20)") from None
     return out
 
 
@@ -51,9 +52,9 @@ def _positive(text: str) -> int:
     try:
         v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        raise argparse.ArgumentTypeError(f"{quote(text)} is not an integer") from None
     if v < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a positive integer")
+        raise argparse.ArgumentTypeError(f"{quote(text)} is not a positive integer")
     return v
 
 
