@@ -1,23 +1,41 @@
-"""A grammar of commands per formula template, for training without the human corpus.
+"""Synthetic training commands: the five-template grammar and the recursive sketch grammar.
 
-Each template (``F a``; ``F (a & F b)``; ``!a U b``; ``F a & G !b``; ``F a & G b``) has
-hand-written phrasings with slots for verbs, adverbs and referring expressions; sampling
-the slots yields command/formula pairs. The phrasings were written from general English
-usage for navigation tasks, including the word orders that reverse the order of mention
-("go to b after a", "go to b through a"). Nothing here is derived from corpus lines.
+Two grammars live here, both written from general English usage for instructing robots,
+drones and assistants (nothing is derived from corpus lines or evaluation sets):
+
+* :func:`generate`, the first grammar: five two-place formula templates (``F a``;
+  ``F (a & F b)``; ``!a U b``; ``F a & G !b``; ``F a & G b``), each with hand-written
+  phrasings (:data:`apmdp.lang.phrases.PHRASES`), yielding command/formula pairs.
+* :func:`generate_sketches`, the recursive grammar: it samples a random task structure
+  (a *sketch*: steps in sequence, any-order groups, choices, stay-until and avoid-until
+  steps, a final stay, places never entered, an invariant, an origin; see
+  :mod:`apmdp.lang.sketch`) over 1-6 places and realises it as English with varied verbs,
+  connectives, word orders (goal before constraint, "B, but first A", "after A, B",
+  "through A to B"), lists, subordinate constraint clauses, fillers, terse styles and
+  typos. The pair's formula is the grounded sketch text, e.g. ``go red_room go
+  blue_room never green_room``: steps in execution order, constraints where they are
+  mentioned relative to the steps.
+
+Places are rendered from :func:`apmdp.lang.lifting.expressions`, so every place phrase
+lifts to its proposition, and lifting finds no place that the sketch does not name.
 """
 
 from __future__ import annotations
 
+import itertools
 import re
-from collections.abc import Iterable, Sequence
+from bisect import bisect_right
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from apmdp.lang import phrases as ph
 from apmdp.lang.corpus import Pair
-from apmdp.lang.lifting import CORPUS_PROPOSITIONS, NUMBER_WORDS, expressions
+from apmdp.lang.lifting import CORPUS_PROPOSITIONS, NUMBER_WORDS, Lexicon, expressions
+from apmdp.lang.phrases import PHRASES, SLOTS
 
-__all__ = ["PHRASES", "SLOTS", "TEMPLATES", "generate", "surface"]
+__all__ = ["PHRASES", "SLOTS", "TEMPLATES", "generate", "generate_sketches", "surface"]
 
 #: The formula of each template, in the corpus' token syntax, over ``{a}`` and ``{b}``.
 TEMPLATES: dict[str, str] = {
@@ -28,421 +46,7 @@ TEMPLATES: dict[str, str] = {
     "stay": "F ( {a} ) & G ( {b} )",
 }
 
-#: Word lists for the slots of the phrasings.
-SLOTS: dict[str, tuple[str, ...]] = {
-    "go": (
-        "go to",
-        "move to",
-        "navigate to",
-        "head to",
-        "proceed to",
-        "travel to",
-        "get to",
-        "walk to",
-        "drive to",
-        "fly to",
-        "go into",
-        "head over to",
-        "make your way to",
-        "go over to",
-        "reach",
-        "visit",
-        "enter",
-        "find",
-        "go inside",
-        "run to",
-        "head for",
-        "go towards",
-        "move into",
-        "come to",
-    ),
-    "going": (
-        "going to",
-        "moving to",
-        "navigating to",
-        "heading to",
-        "proceeding to",
-        "traveling to",
-        "travelling to",
-        "getting to",
-        "reaching",
-        "visiting",
-        "entering",
-        "passing through",
-        "going through",
-        "arriving at",
-    ),
-    "reach": (
-        "reach",
-        "get to",
-        "arrive at",
-        "go to",
-        "visit",
-        "enter",
-        "make it to",
-        "come to",
-        "are at",
-        "are in",
-        "get into",
-    ),
-    "reached": (
-        "reached",
-        "got to",
-        "arrived at",
-        "gone to",
-        "visited",
-        "entered",
-        "been to",
-        "been in",
-        "passed",
-        "passed through",
-        "made it to",
-        "gotten to",
-    ),
-    "reaching": (
-        "reaching",
-        "getting to",
-        "arriving at",
-        "you reach",
-        "you get to",
-        "you arrive at",
-        "you have reached",
-        "you have been to",
-        "you 've been to",
-        "you have visited",
-        "you enter",
-        "you go to",
-        "visiting",
-        "entering",
-        "you are in",
-        "you are at",
-        "after reaching",
-        "after you reach",
-        "passing",
-        "you pass",
-        "going to",
-    ),
-    "enter": (
-        "enter",
-        "go to",
-        "go into",
-        "go through",
-        "pass through",
-        "touch",
-        "visit",
-        "step into",
-        "walk into",
-        "cross",
-        "go in",
-        "travel through",
-        "move through",
-    ),
-    "entering": (
-        "entering",
-        "going into",
-        "going through",
-        "passing through",
-        "touching",
-        "visiting",
-        "stepping into",
-        "crossing",
-        "going to",
-        "traveling through",
-        "moving through",
-        "stepping on",
-    ),
-    "avoid": (
-        "avoid",
-        "stay away from",
-        "keep away from",
-        "keep out of",
-        "stay out of",
-        "steer clear of",
-        "do not enter",
-        "do n't enter",
-        "do not go to",
-        "do n't go to",
-        "do not go through",
-        "do n't go through",
-        "never enter",
-        "never go through",
-        "do not touch",
-        "do n't touch",
-        "never touch",
-        "do not visit",
-        "never visit",
-    ),
-    "avoiding": (
-        "avoiding",
-        "staying away from",
-        "keeping away from",
-        "staying out of",
-        "keeping out of",
-        "steering clear of",
-        "not entering",
-        "not going through",
-        "not touching",
-        "never entering",
-        "never touching",
-        "never going through",
-        "not visiting",
-        "never visiting",
-    ),
-    "stay": (
-        "stay in",
-        "stay on",
-        "stay within",
-        "remain in",
-        "remain on",
-        "remain within",
-        "keep to",
-        "keep in",
-        "stay inside",
-        "do not leave",
-        "do n't leave",
-        "never leave",
-        "only move within",
-        "only travel in",
-        "only move in",
-    ),
-    "staying": (
-        "staying in",
-        "staying on",
-        "staying within",
-        "remaining in",
-        "remaining on",
-        "remaining within",
-        "keeping to",
-        "only moving within",
-        "only moving in",
-        "only going through",
-        "only traveling through",
-        "not leaving",
-        "never leaving",
-        "without leaving",
-        "without ever leaving",
-    ),
-    "then": (
-        "then",
-        "and then",
-        ", then",
-        "and after that",
-        ", after that",
-        "afterwards",
-        ", and then",
-        "next",
-        "and next",
-        "and later",
-        ". then",
-        ". after that",
-        "followed by",
-        "and finally",
-        ", and finally",
-        "and continue to",
-        "then continue to",
-    ),
-    "always": ("always", "", "", "", "at all times", "the whole time", "constantly"),
-    "first": ("first", "", "first", "beforehand", "before that", "on the way"),
-    "lead": (
-        "",
-        "",
-        "",
-        "",
-        "",
-        "please",
-        "please",
-        "can you",
-        "could you",
-        "i want you to",
-        "you should",
-        "you need to",
-        "i need you to",
-        "robot ,",
-        "now",
-        "try to",
-    ),
-    "end": ("", "", "", ".", ".", ".", " please", " please .", " now .", " !"),
-}
-
-#: The phrasings of each template; slots in braces, ``{a}``/``{b}`` the referents.
-PHRASES: dict[str, tuple[str, ...]] = {
-    "reach": (
-        "{go} {a}",
-        "{go} {a} {always}",
-        "{a} is your goal",
-        "your destination is {a}",
-        "i want to be in {a}",
-        "take me to {a}",
-        "bring me to {a}",
-        "find your way to {a}",
-        "{go} {a} as fast as possible",
-        "eventually {go} {a}",
-        "{go} {a} and stop there",
-        "{go} {a} and stay there",
-        "your goal is {a}",
-    ),
-    "sequence": (
-        "{go} {a} {then} {go} {b}",
-        "{go} {a} {then} {b}",
-        "{go} {a} {then} to {b}",
-        "first {go} {a} {then} {go} {b}",
-        "first {go} {a} , {b} next",
-        "{go} {a} before {going} {b}",
-        "{go} {a} before {b}",
-        "before {going} {b} , {go} {a}",
-        "{go} {b} after {going} {a}",
-        "{go} {b} after {a}",
-        "{go} {b} once you have {reached} {a}",
-        "{go} {b} after you have {reached} {a}",
-        "after {going} {a} , {go} {b}",
-        "after {a} , {go} {b}",
-        "once you have {reached} {a} , {go} {b}",
-        "when you {reach} {a} , {go} {b}",
-        "{go} {b} through {a}",
-        "{go} {b} by going through {a}",
-        "{go} {b} by passing through {a}",
-        "{go} {b} via {a}",
-        "{go} {b} by way of {a}",
-        "{go} {b} going through {a}",
-        "{go} {b} passing {a}",
-        "{go} {b} but {go} {a} {first}",
-        "{go} {b} , but {go} {a} first",
-        "{go} {b} by first {going} {a}",
-        "{go} {b} but visit {a} first",
-        "{go} {b} , visiting {a} on the way",
-        "{go} {b} , stopping at {a} on the way",
-        "go through {a} to {b}",
-        "go through {a} to get to {b}",
-        "go through {a} and {then} {go} {b}",
-        "pass through {a} on your way to {b}",
-        "pass {a} to get to {b}",
-        "pass through {a} and {go} {b}",
-        "{go} {a} and {go} {b} after that",
-        "{go} {a} and continue to {b}",
-        "{go} {a} and then continue on to {b}",
-        "visit {a} and {b} in that order",
-        "go from {a} to {b}",
-        "start at {a} and {go} {b}",
-        "{go} {a} , and when you are there {go} {b}",
-        "{go} {a} followed by {b}",
-        "{always} {go} {a} before {going} {b}",
-    ),
-    "until": (
-        "{avoid} {a} until {reaching} {b}",
-        "{avoid} {a} until you {reach} {b}",
-        "{avoid} {a} until you have {reached} {b}",
-        "{avoid} {a} until after {reaching} {b}",
-        "{avoid} {a} until after you have {reached} {b}",
-        "{avoid} {a} before {reaching} {b}",
-        "{avoid} {a} before you {reach} {b}",
-        "{avoid} {a} on your way to {b}",
-        "{avoid} {a} on the way to {b}",
-        "{avoid} {a} while going to {b} , then you may enter it",
-        "until you {reach} {b} , {avoid} {a}",
-        "until {reaching} {b} , {avoid} {a}",
-        "do not {enter} {a} until you {reach} {b}",
-        "do n't {enter} {a} until you have {reached} {b}",
-        "never {enter} {a} before {reaching} {b}",
-        "do not {enter} {a} before you {reach} {b}",
-        "you may {enter} {a} only after {reaching} {b}",
-        "you can {enter} {a} only once you have {reached} {b}",
-        "only {enter} {a} after you have {reached} {b}",
-        "{go} {b} but do not {enter} {a} first",
-        "{go} {b} but do n't {enter} {a} first",
-        "{go} {b} without {entering} {a} first",
-        "{go} {b} without {entering} {a} on the way",
-        "{go} {b} without {entering} {a} before",
-        "{go} {b} first , {avoiding} {a} until then",
-        "{go} {b} , {avoiding} {a} on the way",
-        "{go} {b} , {avoiding} {a} along the way",
-        "{go} {b} {avoiding} {a} until you get there",
-        "{go} {b} and {avoid} {a} until you are there",
-        "{avoid} {a} , but only until you {reach} {b}",
-        "keep out of {a} until {b}",
-        "{avoid} {a} until {b}",
-        "stay out of {a} till you {reach} {b}",
-        "{go} {b} , after which you may go through {a}",
-        "{go} {b} {avoiding} {a} . once you have {reached} {b} , you may {enter} {a}",
-        "{go} {b} but {avoid} {a} . if you have {reached} {b} you can {enter} {a}",
-        "{go} {b} but {avoid} {a} . when you {reach} {b} you can {go} {a} or stay",
-        "{avoid} {a} while {going} {b} . once there , you may {enter} {a}",
-        "{go} {b} by {avoiding} {a} and then stay there or continue to {a}",
-        "{go} {b} , {avoiding} {a} ; after that you are free to {enter} {a}",
-        "go to or through {b} , {avoiding} {a} until then",
-        "{avoid} {a} . after {reaching} {b} , {a} is allowed",
-    ),
-    "avoid": (
-        "{go} {a} and {always} {avoid} {b}",
-        "{go} {a} but {always} {avoid} {b}",
-        "{go} {a} , {avoid} {b}",
-        "{go} {a} while {always} {avoiding} {b}",
-        "{go} {a} {always} {avoiding} {b}",
-        "{go} {a} , {always} {avoiding} {b}",
-        "{go} {a} without {entering} {b}",
-        "{go} {a} without ever {entering} {b}",
-        "{go} {a} without {entering} {b} at all",
-        "{go} {a} and never {enter} {b}",
-        "{go} {a} but never {enter} {b}",
-        "{go} {a} but do not {enter} {b}",
-        "{go} {a} but do n't {enter} {b}",
-        "{go} {a} and do not {enter} {b} at any time",
-        "{go} {a} but do not {enter} {b} at any point",
-        "{avoid} {b} and {go} {a}",
-        "{always} {avoid} {b} and {go} {a}",
-        "{always} {avoid} {b} , {go} {a}",
-        "{avoid} {b} , {go} {a}",
-        "{avoid} {b} while {going} {a}",
-        "{avoid} {b} {always} and {go} {a}",
-        "while {always} {avoiding} {b} , {go} {a}",
-        "{avoiding} {b} , {go} {a}",
-        "without {entering} {b} , {go} {a}",
-        "never {enter} {b} , and {go} {a}",
-        "do not {enter} {b} and {go} {a}",
-        "do n't {enter} {b} , {go} {a}",
-        "{go} {a} ; {avoid} {b} the entire time",
-        "{go} {a} , but stay away from {b} the whole way",
-        "{go} {a} and make sure you never {enter} {b}",
-        "{go} {a} , making sure to {avoid} {b}",
-        "{go} {a} and {avoid} {b} on the way and after",
-        "{go} {a} but {avoid} {b} at all costs",
-    ),
-    "stay": (
-        "{go} {a} while {staying} {b}",
-        "{go} {a} {staying} {b}",
-        "{go} {a} but {stay} {b}",
-        "{go} {a} and {stay} {b}",
-        "{go} {a} and {always} {stay} {b}",
-        "{go} {a} , {stay} {b} the whole time",
-        "{go} {a} without leaving {b}",
-        "{go} {a} without ever leaving {b}",
-        "{go} {a} only through {b}",
-        "{go} {a} only by {going} {b}",
-        "{go} {a} by only {going} {b}",
-        "{go} {a} , do not leave {b}",
-        "{go} {a} but do n't leave {b}",
-        "{go} {a} and never leave {b}",
-        "{go} {a} , {always} {staying} {b}",
-        "{stay} {b} and {go} {a}",
-        "{always} {stay} {b} and {go} {a}",
-        "{stay} {b} while {going} {a}",
-        "{stay} {b} , {go} {a}",
-        "while {staying} {b} , {go} {a}",
-        "without leaving {b} , {go} {a}",
-        "never leave {b} , {go} {a}",
-        "do not leave {b} while {going} {a}",
-        "do n't leave {b} on your way to {a}",
-        "{go} {a} but never exit {b}",
-        "{go} {a} without exiting {b}",
-        "{go} {a} , but you must {stay} {b}",
-        "{go} {a} , you may only move within {b}",
-        "{go} {a} by moving only within {b}",
-        "do not go outside {b} , {go} {a}",
-        "{go} {a} without going outside {b}",
-    ),
-}
-
 _SLOT = re.compile(r"\{(\w+)\}")
-_NUMBERED = re.compile(r"(landmark|floor|level|room|area)")
 
 
 def surface(name: str, rng: np.random.Generator) -> str:
@@ -523,4 +127,1070 @@ def generate(
         phrase = PHRASES[t][int(rng.integers(len(PHRASES[t])))]
         sentence = _expand(phrase, {"a": surface(a, rng), "b": surface(b, rng)}, rng)
         out.append(Pair(sentence, TEMPLATES[t].format(a=a, b=b)))
+    return out
+
+
+# ========================================================================================
+# The recursive sketch grammar
+# ========================================================================================
+
+
+class _Rand:
+    """Uniform numbers from a numpy Generator, drawn in blocks (a draw per call is slow)."""
+
+    __slots__ = ("_gen", "_pop")
+
+    def __init__(self, gen: np.random.Generator) -> None:
+        self._gen = gen
+        self._pop = [].pop
+
+    def u(self) -> float:
+        try:
+            return self._pop()
+        except IndexError:
+            # reversed, so that pop() returns the block's numbers in their drawn order
+            self._pop = self._gen.random(4096)[::-1].tolist().pop
+            return self._pop()
+
+    def chance(self, p: float) -> bool:
+        return self.u() < p
+
+    def below(self, n: int) -> int:
+        return int(self.u() * n)
+
+    def pick(self, seq: Sequence[str]) -> str:
+        return seq[int(self.u() * len(seq))]
+
+    def weighted(self, weights: Sequence[float]) -> int:
+        x = self.u() * sum(weights)
+        for i, w in enumerate(weights):
+            x -= w
+            if x < 0:
+                return i
+        return len(weights) - 1
+
+
+# -- templates --------------------------------------------------------------------------
+_COMPILED: dict[str, tuple[str, ...]] = {}
+
+
+def _parts(template: str) -> tuple[str, ...]:
+    """A template split into literals (even positions) and slot names (odd positions)."""
+    parts = _COMPILED.get(template)
+    if parts is None:
+        parts = _COMPILED[template] = tuple(_SLOT.split(template))
+    return parts
+
+
+def _fill(
+    r: _Rand,
+    template: str,
+    args: Mapping[str, str],
+    words: Mapping[str, Sequence[str]] = ph.WORDS,
+) -> str:
+    """Fill a template: argument slots from ``args``, the others from ``words``."""
+    parts = _COMPILED.get(template) or _parts(template)
+    if len(parts) == 1:
+        return template
+    out = list(parts)
+    for i in range(1, len(parts), 2):
+        key = parts[i]
+        value = args.get(key)
+        if value is None:
+            options = words[key]
+            value = options[int(r.u() * len(options))]
+            if "{" in value:
+                value = _fill(r, value, args, words)
+        out[i] = value
+    return "".join(out)
+
+
+_NEEDS: dict[str, frozenset[str]] = {}
+
+
+def _usable(template: str, args: Mapping[str, str]) -> bool:
+    """Whether every argument slot of ``template`` is in ``args``."""
+    needs = _NEEDS.get(template)
+    if needs is None:
+        slots = _parts(template)[1::2]
+        needs = _NEEDS[template] = frozenset(p for p in slots if p not in ph.WORDS)
+    return needs <= args.keys()
+
+
+def _choose(r: _Rand, table: Sequence[str], args: Mapping[str, str]) -> str:
+    """A random template of ``table`` whose argument slots are all in ``args``."""
+    for _ in range(6):
+        t = r.pick(table)
+        if _usable(t, args):
+            return t
+    usable = [t for t in table if _usable(t, args)]
+    return r.pick(usable)
+
+
+_ENDS_X: dict[int, tuple[str, ...]] = {}
+
+
+def _ending_in_x(table: tuple[str, ...]) -> tuple[str, ...]:
+    """The templates of ``table`` that end in their ``{X}`` (a settle tail may follow)."""
+    out = _ENDS_X.get(id(table))
+    if out is None:
+        out = _ENDS_X[id(table)] = tuple(t for t in table if t.endswith("{X}"))
+    return out
+
+
+# -- the world's places -----------------------------------------------------------------
+_PLACE_OPEN, _PLACE_CLOSE = "\x01", "\x02"
+_PLURAL_HEADS = frozenset({"rooms", "floors"})
+# Relative weight of a referring expression by its words: people mostly say "floor" and
+# "room"; "storey", "region" and "floor number 2" are rarer.
+_WORD_WEIGHT = {
+    "floor": 6.0,
+    "level": 2.0,
+    "storey": 0.4,
+    "story": 0.4,
+    "room": 6.0,
+    "area": 1.0,
+    "zone": 1.0,
+    "region": 0.4,
+    "number": 0.25,
+}
+_FLOOR_WORDS = frozenset({"floor", "level", "storey", "story"})
+_ROOM_WORDS = frozenset({"room", "area", "zone", "region"})
+_PREP = {
+    "floor": ("on", "on", "on", "within"),
+    "room": ("in", "in", "inside", "within"),
+    "landmark": ("at", "at", "near"),
+    "other": ("in", "at"),
+}
+_FROM_PREP = {"floor": ("on",), "room": ("in",), "landmark": ("at",), "other": ("at", "in")}
+
+
+@dataclass
+class _World:
+    """The propositions' referring expressions and kinds, checked against the lifter."""
+
+    names: tuple[str, ...]
+    options: dict[str, tuple[tuple[str, bool], ...]]
+    cum: dict[str, tuple[float, ...]]
+    kind: dict[str, str]
+    ellipsis: dict[str, tuple[str, str]]
+    ellipsis_pairs: frozenset[tuple[str, str]]
+    lexicon: Lexicon
+    clean_words: dict[str, bool] = field(default_factory=dict)
+
+    @classmethod
+    def build(cls, props: Sequence[str]) -> _World:
+        lex = Lexicon(props)
+        options: dict[str, tuple[tuple[str, bool], ...]] = {}
+        cum: dict[str, tuple[float, ...]] = {}
+        kind: dict[str, str] = {}
+        ellipsis: dict[str, tuple[str, str]] = {}
+        for name in props:
+            opts: list[tuple[str, bool]] = []
+            weights: list[float] = []
+            for e in expressions(name):
+                if _GLUED & set(e) or "#" in e or "no" in e or _PLURAL_HEADS & set(e):
+                    continue
+                text = " ".join(e)
+                lifted = lex.lift(text)
+                if lifted.referents != (name,) or lifted.tokens != ("#0",):
+                    continue
+                w = 0.15 if "_" in text else 1.0
+                for word in e:
+                    w *= _WORD_WEIGHT.get(word, 1.0)
+                if len(e) == 1 and "_" not in text:
+                    w *= 2.0  # a bare modifier ("red")
+                article = len(e) > 1 and not e[-1].isdigit() and e[-1] not in _NUMBER_ENDINGS
+                opts.append((text, article))
+                weights.append(w)
+            if not opts:
+                continue
+            options[name] = tuple(opts)
+            total, acc = 0.0, []
+            for w in weights:
+                total += w
+                acc.append(total)
+            cum[name] = tuple(acc)
+            parts = name.lower().split("_")
+            words = set(parts)
+            kind[name] = (
+                "floor"
+                if words & _FLOOR_WORDS
+                else "room"
+                if words & _ROOM_WORDS
+                else "landmark"
+                if "landmark" in words
+                else "other"
+            )
+            if len(parts) == 2 and parts[1] == "room" and parts[0].isalpha():
+                ellipsis[name] = ("room", parts[0])
+            elif len(parts) == 2 and parts[1] == "floor" and parts[0] in _ORDINALS:
+                ellipsis[name] = ("floor", parts[0])
+        if not options:
+            raise ValueError(f"no proposition of {list(props)} has a referring expression")
+        pairs = set()
+        el = list(ellipsis)
+        if len(el) <= 40:
+            for a in el:
+                for b in el:
+                    if a == b or ellipsis[a][0] != ellipsis[b][0]:
+                        continue
+                    cls_, head = ellipsis[a][0], ellipsis[a][0] + "s"
+                    text = f"the {ellipsis[a][1]} and {ellipsis[b][1]} {head}"
+                    text2 = f"the {ellipsis[a][1]} or {ellipsis[b][1]} {cls_}"
+                    if lex.lift(text).referents == (a, b) == lex.lift(text2).referents:
+                        pairs.add((a, b))
+        return cls(
+            tuple(options), options, cum, kind, ellipsis, frozenset(pairs), lex, clean_words={}
+        )
+
+    def clean(self, word: str) -> bool:
+        """Whether a (misspelt) word lifts to itself and to no place."""
+        ok = self.clean_words.get(word)
+        if ok is None:
+            lifted = self.lexicon.lift(word)
+            ok = self.clean_words[word] = lifted.tokens == tuple(w for w in lifted.words)
+            ok = ok and not lifted.referents
+        return ok
+
+
+_ORDINALS = frozenset(
+    ("first", "second", "third", "fourth", "fifth", "sixth", "seventh", "eighth", "ninth")
+)
+
+
+# -- sketch structure -------------------------------------------------------------------
+@dataclass(slots=True)
+class _Unit:
+    """One step of the sequence.
+
+    A ``go``/``settle``/``hold``/``shun`` step has atoms, an ``any`` group members; a hold
+    or shun waits for its ``nxt`` (a go or settle unit). ``back`` marks a revisit.
+    """
+
+    kind: str
+    atoms: list[str] = field(default_factory=list)
+    members: list[list[str]] = field(default_factory=list)
+    nxt: _Unit | None = None
+    back: bool = False
+
+    def items(self) -> list[str]:
+        if self.kind == "any":
+            return ["any " + " or ".join(m) for m in self.members]
+        out = [self.kind + " " + " or ".join(self.atoms)]
+        if self.nxt is not None:
+            out += self.nxt.items()
+        return out
+
+
+@dataclass(slots=True)
+class _Glob:
+    """A constraint (never, always) or an origin (from) and where it was mentioned."""
+
+    kind: str
+    atoms: list[str]
+    pos: int = 0
+
+
+#: Distribution of the number of distinct places (1..6).
+_PLACE_COUNT = (0.12, 0.2, 0.22, 0.19, 0.14, 0.13)
+_MAX_UNITS = 5
+
+
+class _Sampler:
+    """Samples sketch structures and assigns the world's places to them."""
+
+    def __init__(self, r: _Rand, world: _World) -> None:
+        self.r = r
+        self.floors = [n for n in world.names if world.kind[n] == "floor"]
+        self.others = [n for n in world.names if world.kind[n] != "floor"]
+        self.n_props = len(world.names)
+
+    def sample(self) -> tuple[list[_Unit], list[_Glob]]:
+        r = self.r
+        k = min(1 + r.weighted(_PLACE_COUNT), self.n_props)
+        self.prefs: list[str] = []
+        globs: list[_Glob] = []
+        budget = k
+        if budget >= 2 and r.chance(0.4):
+            m = min(1 + r.weighted((0.55, 0.3, 0.15)), budget - 1)
+            atoms = self._new("other" if r.chance(0.85) else "", m)
+            budget -= m
+            if m >= 2 and r.chance(0.25):
+                cut = 1 + r.below(m - 1)
+                globs += [_Glob("never", atoms[:cut]), _Glob("never", atoms[cut:])]
+            else:
+                globs.append(_Glob("never", atoms))
+        if budget >= 2 and r.chance(0.25):
+            m = 2 if budget >= 3 and r.chance(0.1) else 1
+            globs.append(_Glob("always", self._new("floor" if r.chance(0.85) else "", m)))
+            budget -= m
+        if budget >= 2 and r.chance(0.1):
+            globs.append(_Glob("from", self._new("other" if r.chance(0.9) else "", 1)))
+            budget -= 1
+        units = self._units(budget)
+        self._assign()
+        return units, globs
+
+    def _new(self, pref: str, m: int) -> list[str]:
+        """``m`` new place slots (named by :meth:`_assign`) with a kind preference."""
+        n = len(self.prefs)
+        self.prefs += [pref] * m
+        return [str(i) for i in range(n, n + m)]
+
+    def _goal(self, m: int) -> list[str]:
+        return self._new("other" if self.r.chance(0.8) else "", m)
+
+    def _assign(self) -> None:
+        r = self.r
+        floors, others = list(self.floors), list(self.others)
+        names: list[str] = [""] * len(self.prefs)
+        prefs = self.prefs
+        order = [i for i, p in enumerate(prefs) if p] + [i for i, p in enumerate(prefs) if not p]
+        for i in order:
+            pref = self.prefs[i]
+            if pref == "floor" and floors:
+                pool = floors
+            elif (pref == "other" and others) or not floors:
+                pool = others
+            elif not others:
+                pool = floors
+            else:
+                pool = floors if r.below(len(floors) + len(others)) < len(floors) else others
+            j = r.below(len(pool))
+            names[i] = pool[j]
+            pool[j] = pool[-1]
+            pool.pop()
+        self.names = names
+
+    # -- steps -------------------------------------------------------------------------
+    def _units(self, s: int) -> list[_Unit]:
+        r = self.r
+        units: list[_Unit] = []
+        rem = s
+        backs = 0
+        while rem > 0:
+            slots = _MAX_UNITS - len(units)
+            prev = units[-1].kind if units else ""
+            if slots == 1:
+                units.append(self._exact(rem, prev))
+                break
+            fits = rem - 1 <= 2 * (slots - 1)
+            weights = [
+                5.0 if fits else 0.0,  # go to one place
+                1.0 if rem >= 2 else 0.0,  # go to one of several
+                1.4 if rem >= 2 and prev != "any" else 0.0,  # any-order group
+                0.7 if rem >= 2 else 0.0,  # hold until
+                0.9 if rem >= 2 else 0.0,  # shun until
+                0.7 if units and not backs and fits and self._back_candidates(units) else 0.0,
+            ]
+            choice = r.weighted(weights)
+            if choice == 0:
+                units.append(_Unit("go", self._goal(1)))
+                rem -= 1
+            elif choice == 1:
+                m = 3 if rem >= 3 and r.chance(0.25) else 2
+                units.append(_Unit("go", self._goal(m)))
+                rem -= m
+            elif choice == 2:
+                size = min(rem, 2 + r.weighted((0.55, 0.3, 0.15)))
+                units.append(self._any(size, rem))
+                rem -= sum(len(m) for m in units[-1].members)
+            elif choice in (3, 4):
+                h = 2 if rem >= 3 and r.chance(0.1) else 1
+                n = 2 if rem - h >= 2 and r.chance(0.1) else 1
+                units.append(self._until("hold" if choice == 3 else "shun", h, n))
+                rem -= h + n
+            else:
+                cands = self._back_candidates(units)
+                units.append(_Unit("go", [cands[r.below(len(cands))]], back=True))
+                backs += 1
+        self._settle(units)
+        return units
+
+    def _any(self, size: int, budget: int) -> _Unit:
+        members = []
+        extra = budget - size
+        for _ in range(size):
+            m = 2 if extra > 0 and self.r.chance(0.06) else 1
+            extra -= m - 1
+            members.append(self._goal(m))
+        return _Unit("any", members=members)
+
+    def _until(self, kind: str, h: int, n: int) -> _Unit:
+        pref = "floor" if kind == "hold" and self.r.chance(0.6) else "other"
+        held = self._new(pref if self.r.chance(0.9) else "", h)
+        return _Unit(kind, held, nxt=_Unit("go", self._goal(n)))
+
+    def _exact(self, c: int, prev: str) -> _Unit:
+        """One unit that names exactly ``c`` new places (the last free step)."""
+        r = self.r
+        if c == 1:
+            return _Unit("go", self._goal(1))
+        choice = r.weighted((0.9 if c <= 3 else 0.0, 1.4 if prev != "any" else 0.0, 0.7, 0.9))
+        if choice == 0:
+            return _Unit("go", self._goal(c))
+        if choice == 1:
+            return self._any(min(c, 4), c)
+        h = max(1, c - 3) if c > 3 else (1 if c == 2 or r.chance(0.6) else 2)
+        return self._until("hold" if choice == 2 else "shun", h, c - h)
+
+    def _back_candidates(self, units: list[_Unit]) -> list[str]:
+        last = units[-1]
+        last_atoms = last.nxt.atoms if last.nxt is not None else last.atoms
+        return [
+            u.atoms[0]
+            for u in units[:-1]
+            if u.kind == "go" and len(u.atoms) == 1 and not u.back and u.atoms != last_atoms
+        ]
+
+    def _settle(self, units: list[_Unit]) -> None:
+        if not self.r.chance(0.15):
+            return
+        last = units[-1]
+        if last.kind == "go":
+            last.kind = "settle"
+        elif last.nxt is not None:
+            last.nxt.kind = "settle"
+
+    def ground(self, units: list[_Unit], globs: list[_Glob]) -> None:
+        """Replace the place slots by the assigned propositions."""
+        names = self.names
+
+        def sub(atoms: list[str]) -> list[str]:
+            return [names[int(a)] for a in atoms]
+
+        for u in units:
+            u.atoms = sub(u.atoms)
+            u.members = [sub(m) for m in u.members]
+            if u.nxt is not None:
+                u.nxt.atoms = sub(u.nxt.atoms)
+        for g in globs:
+            g.atoms = sub(g.atoms)
+
+
+# -- realisation ------------------------------------------------------------------------
+@dataclass(slots=True)
+class _Seg:
+    """Consecutive steps realised as one phrase.
+
+    Attributes:
+        text: the phrase.
+        n: how many units it covers.
+        closed: it ends on an earlier step than its last ("B, but first A"), so only a
+            sentence break may follow.
+        verb: it starts with a verb (a "first" may go before it).
+        np: it is a noun phrase that continues a connective ("then B").
+        go: it is one go step (so "once you're there" may follow).
+    """
+
+    text: str
+    n: int
+    closed: bool = False
+    verb: bool = True
+    np: bool = False
+    go: bool = False
+
+
+# "first" right before a place phrase would merge with it ("first landmark 3", "first,
+# the second floor" read as the first landmark, the first floor): such texts are redrawn.
+_ORDINAL_BEFORE_PLACE = re.compile("\\bfirst(?: \x01(?!the )| ?(?:,|/| and| or) \x01)")
+_BREAKS = (". then", ". after that,", ". next,", "; after that,", ". afterwards,", "; then")
+_BREAKS_NP = (". then", "; then", ". after that,", ". next,")
+_QUESTION_LEADS = frozenset({"can you", "could you", "could you please", "would you"})
+_MISSPELT_RE = re.compile(r"\b(" + "|".join(re.escape(w) for w in ph.MISSPELT) + r")\b")
+_WORD_RE = re.compile(r"[a-z]{4,}")
+_TIDY = (
+    (" ,", ","),
+    (" .", "."),
+    (" ;", ";"),
+    (" :", ":"),
+    (" !", "!"),
+    (" ?", "?"),
+    (" )", ")"),
+    ("( ", "("),
+    (",,", ","),
+    (",.", "."),
+    (".,", "."),
+    (";,", ";"),
+    (":,", ":"),
+    ("..", "."),
+    (",;", ";"),
+    (";.", "."),
+    (",!", "!"),
+    (",?", "?"),
+    (".!", "!"),
+)
+
+
+class _Realiser:
+    """Writes one sketch structure as an English command."""
+
+    def __init__(self, r: _Rand, world: _World) -> None:
+        self.r = r
+        self.w = world
+        self.terse = False
+
+    # -- places ------------------------------------------------------------------------
+    def place(self, name: str) -> str:
+        r, w = self.r, self.w
+        opts = w.options[name]
+        cum = w.cum[name]
+        text, article = opts[min(bisect_right(cum, r.u() * cum[-1]), len(cum) - 1)]
+        if not self.terse and ((article and r.u() < 0.85) or (" " not in text and r.u() < 0.5)):
+            text = "the " + text
+        return _PLACE_OPEN + text + _PLACE_CLOSE
+
+    def _ellipsis(self, atoms: Sequence[str], word: str) -> str | None:
+        w = self.w
+        if len(atoms) < 2 or any(a not in w.ellipsis for a in atoms):
+            return None
+        cls_ = w.ellipsis[atoms[0]][0]
+        if cls_ == "floor" and len(atoms) > 2:
+            return None
+        for a, b in itertools.pairwise(atoms):
+            if (a, b) not in w.ellipsis_pairs:
+                return None
+        mods = [w.ellipsis[a][1] for a in atoms]
+        head = cls_ + "s" if word == "and" else cls_
+        last = f"{mods[-1]} {head}"
+        body = ", ".join(_PLACE_OPEN + m + _PLACE_CLOSE for m in mods[:-1])
+        the = "" if self.terse else "the "
+        return f"{the}{body} {word} {_PLACE_OPEN}{last}{_PLACE_CLOSE}"
+
+    def alts(self, atoms: Sequence[str], *, either: float = 0.2) -> str:
+        """The places of a choice: "A or B", "either A, B or C"."""
+        r = self.r
+        if len(atoms) == 1:
+            return self.place(atoms[0])
+        if r.chance(0.2):
+            e = self._ellipsis(atoms, "or")
+            if e is not None:
+                return e
+        ps = [self.place(a) for a in atoms]
+        if len(ps) == 2:
+            x = r.u()
+            if x < either:
+                return f"either {ps[0]} or {ps[1]}"
+            if x < either + 0.05:
+                return f"{ps[0]} / {ps[1]}"
+            if x < either + 0.1:
+                return f"{ps[0]} or else {ps[1]}"
+            if x < either + 0.14:
+                return f"one of {ps[0]} and {ps[1]}"
+            return f"{ps[0]} or {ps[1]}"
+        head = ", ".join(ps[:-1])
+        x = r.u()
+        if x < either * 0.5:
+            return f"either {head} or {ps[-1]}"
+        if x < either:
+            return f"{r.pick(('one of', 'any of'))} {head} or {ps[-1]}"
+        if x < 0.35:
+            return f"{head}, or {ps[-1]}"
+        if x < 0.45:
+            return " or ".join(ps)
+        return f"{head} or {ps[-1]}"
+
+    def conj(self, parts: Sequence[str], *, atoms: Sequence[str] | None = None) -> str:
+        """A list joined with "and": "A, B and C", "A as well as B"."""
+        r = self.r
+        if atoms is not None and r.chance(0.15):
+            e = self._ellipsis(atoms, "and")
+            if e is not None:
+                return e
+        if len(parts) == 1:
+            return parts[0]
+        if len(parts) == 2:
+            x = r.u()
+            if x < 0.72:
+                return f"{parts[0]} and {parts[1]}"
+            if x < 0.8:
+                return f"{parts[0]} as well as {parts[1]}"
+            if x < 0.86:
+                return f"{parts[0]} and also {parts[1]}"
+            if x < 0.91:
+                return f"{parts[0]} plus {parts[1]}"
+            if x < 0.95:
+                return f"{parts[0]} & {parts[1]}"
+            return f"{parts[0]} along with {parts[1]}"
+        head = ", ".join(parts[:-1])
+        x = r.u()
+        if x < 0.55:
+            return f"{head} and {parts[-1]}"
+        if x < 0.85:
+            return f"{head}, and {parts[-1]}"
+        if x < 0.93:
+            return " and ".join(parts)
+        return f"{head}, as well as {parts[-1]}"
+
+    def prep(self, name: str, table: Mapping[str, tuple[str, ...]] = _PREP) -> str:
+        return self.r.pick(table[self.w.kind[name]])
+
+    # -- one step ----------------------------------------------------------------------
+    def _x(self, u: _Unit) -> str:
+        """The places of a go/settle step, with "whichever is closer" now and then."""
+        text = self.alts(u.atoms)
+        if len(u.atoms) > 1 and self.r.chance(0.15):
+            text += _fill(self.r, "{choice_tail}", {})
+        return text
+
+    def _go_verb(self, first: bool, more: bool) -> str:
+        r = self.r
+        if self.terse and r.chance(0.5):
+            return r.pick(ph.WORDS["go_terse"])
+        if first and r.chance(0.12):
+            return r.pick(ph.WORDS["go_start" if more and r.chance(0.4) else "go_first"])
+        return _fill(r, "{go}", {})
+
+    def imp(self, u: _Unit, *, first: bool = False, more: bool = False) -> str:
+        """A step as an imperative clause."""
+        r = self.r
+        if u.kind == "go":
+            if u.back:
+                x = self.place(u.atoms[0])
+                t = r.pick(ph.WORDS["back"])
+                return _fill(r, t, {"Xb": x}) if "{Xb}" in t else f"{t} {x}"
+            return f"{self._go_verb(first, more)} {self._x(u)}"
+        if u.kind == "settle":
+            return _fill(r, r.pick(ph.SETTLE_IMP), {"X": self._x(u)})
+        if u.kind == "any":
+            return _fill(r, _choose(r, ph.ANY_IMP, self._any_args(u)), self._any_args(u))
+        return self._until(u)
+
+    def np(self, u: _Unit) -> str:
+        """A go/settle/any step after a connective ("then B")."""
+        r = self.r
+        if u.kind == "go":
+            if u.back:
+                x = self.place(u.atoms[0])
+                return r.pick((f"back to {x}", f"{x} again", f"back to {x} again"))
+            return self._x(u)
+        if u.kind == "settle":
+            return _fill(r, r.pick(ph.SETTLE_NP), {"X": self._x(u)})
+        args = self._any_args(u)
+        return _fill(r, _choose(r, ph.ANY_NP, args), args)
+
+    def ger(self, u: _Unit) -> str:
+        r = self.r
+        if u.kind == "any":
+            args = self._any_args(u)
+            return _fill(r, _choose(r, ph.ANY_GER, args), args)
+        if u.back:
+            return r.pick(("going back to ", "returning to ")) + self.place(u.atoms[0])
+        return _fill(r, "{going}", {}) + " " + self._x(u)
+
+    def perf(self, u: _Unit) -> str:
+        r = self.r
+        if u.kind == "any":
+            args = self._any_args(u)
+            return _fill(r, _choose(r, ph.ANY_PERF, args), args)
+        if u.back:
+            return r.pick(("gone back to ", "returned to ")) + self.place(u.atoms[0])
+        return _fill(r, "{reached}", {}) + " " + self._x(u)
+
+    def base(self, u: _Unit) -> str:
+        """The step after "before you": "reach B", "visit A and B"."""
+        if u.kind == "any":
+            return _fill(self.r, "{visit} ", {}) + self._any_args(u)["L"]
+        return _fill(self.r, "{reach}", {}) + " " + self._x(u)
+
+    def _any_args(self, u: _Unit) -> dict[str, str]:
+        parts = [self.alts(m, either=0.7) for m in u.members]
+        flat = all(len(m) == 1 for m in u.members)
+        args = {"L": self.conj(parts, atoms=[m[0] for m in u.members] if flat else None)}
+        if flat and len(parts) == 2:
+            args["L2"] = f"{parts[0]} and {parts[1]}"
+        return args
+
+    def _until(self, u: _Unit) -> str:
+        """A hold or shun step with the step it waits for."""
+        r = self.r
+        assert u.nxt is not None
+        nxt = u.nxt
+        settle = nxt.kind == "settle"
+        x = self._x(nxt)
+        if u.kind == "hold":
+            h = self.alts(u.atoms)
+            args = {"X": x, "H": h, "P": self.prep(u.atoms[0])}
+            args["hv"] = _fill(r, r.pick(ph.HOLD_VERB), args)
+            table = ph.HOLD_END if settle or r.chance(0.7) else ph.HOLD_MID
+        else:
+            sa = self.conj([self.place(a) for a in u.atoms], atoms=u.atoms)
+            so = self.alts(u.atoms) if len(u.atoms) > 1 else sa
+            args = {"X": x, "Sa": sa, "So": so, "be": "is" if len(u.atoms) == 1 else "are"}
+            if not settle and len(u.atoms) == 1 and len(nxt.atoms) == 1 and r.chance(0.25):
+                return _fill(r, r.pick(PHRASES["until"]), {"a": sa, "b": x}, SLOTS)
+            args["sv"] = _fill(r, r.pick(ph.SHUN_VERB), args)
+            table = ph.SHUN_END if settle or r.chance(0.65) else ph.SHUN_MID
+        if settle:
+            return _fill(r, r.pick(_ending_in_x(table)) + r.pick(ph.SETTLE_TAIL), args)
+        return _fill(r, r.pick(table), args)
+
+    # -- several steps -----------------------------------------------------------------
+    def segments(self, units: list[_Unit]) -> list[_Seg]:
+        """Cut the steps into phrases: single steps, ordered lists, reordered pairs."""
+        r = self.r
+        n = len(units)
+        segs: list[_Seg] = []
+        i = 0
+        while i < n:
+            u = units[i]
+            first = i == 0
+            if n - i >= 2 and u.kind == "go":
+                run = 1
+                while i + run < n and units[i + run].kind == "go":
+                    run += 1
+                if i + run < n and units[i + run].kind == "settle":
+                    run += 1
+                if run >= 2 and r.chance(0.25):
+                    size = 2 + r.below(run - 1)
+                    segs.append(self._list(units[i : i + size], first))
+                    i += size
+                    continue
+            if n - i >= 2 and r.chance(0.3):
+                size = 2 if i + 2 < n and units[i + 1].kind == "go" and r.chance(0.2) else 1
+                early, late = units[i : i + size], units[i + size]
+                if _pairable(early, late):
+                    segs.append(self._pair(early, late))
+                    i += size + 1
+                    continue
+            go = u.kind == "go"
+            if not first and u.kind in ("go", "settle", "any") and r.chance(0.35):
+                segs.append(_Seg(self.np(u), 1, verb=False, np=True, go=go))
+            else:
+                segs.append(_Seg(self.imp(u, first=first, more=n > 1), 1, go=go))
+            i += 1
+        return segs
+
+    def _list(self, units: list[_Unit], first: bool) -> _Seg:
+        """Go steps (the last may be a settle) as one ordered list."""
+        r = self.r
+        settle = units[-1].kind == "settle"
+        choice = any(len(u.atoms) > 1 for u in units)
+        items = [
+            self.np(u) if u.back else self.alts(u.atoms, either=0.5) if choice else self._x(u)
+            for u in units
+        ]
+        tail = ""
+        if not choice and r.chance(0.45):
+            q = self.conj(items) + " " + _fill(r, "{in_order}", {})
+            if settle:
+                tail = r.pick((" and stay at the last one", ", staying in the last one at the end"))
+        else:
+            x = r.u()
+            if x < 0.3:
+                q = ", then ".join(items)
+            elif x < 0.45:
+                q = " then ".join(items)
+            elif x < 0.75:
+                q = ", ".join(items[:-1]) + r.pick((" and then ", ", and then ", ", then "))
+                q += items[-1]
+            elif x < 0.85 and len(items) == 2:
+                q = f"{items[0]}, followed by {items[1]}"
+            elif x < 0.92:
+                q = " -> ".join(items)
+            else:
+                q = ", ".join(items[:-1]) + r.pick((", and finally ", " and finally "))
+                q += items[-1]
+            if settle:
+                tail = _fill(r, r.pick(ph.SETTLE_TAIL), {})
+        template = r.pick(ph.LIST_T)
+        if not first and template.startswith(("i want", "take me")):
+            template = "{go} {Q}"
+        text = _fill(r, template, {"Q": q + tail})
+        return _Seg(text, len(units), verb=not template.startswith(("{Q}", "the", "your")))
+
+    def _pair(self, early: list[_Unit], late: _Unit) -> _Seg:
+        """The later step named with the earlier one(s): after, before, but first, via."""
+        r = self.r
+        go_only = all(u.kind == "go" for u in early)
+        args: dict[str, str] = {}
+        if len(early) == 1:
+            e = early[0]
+            args["UI"] = self.imp(e)
+            args["UG"] = self.ger(e)
+            args["UP"] = self.perf(e)
+            if go_only:
+                args["UN"] = self.np(e)
+        else:
+            conn = r.pick((" and then ", ", then ", " and after that "))
+            args["UI"] = self.imp(early[0]) + conn + self.np(early[1])
+            args["UG"] = self.ger(early[0]) + conn + self.np(early[1])
+            args["UP"] = self.perf(early[0]) + conn + self.np(early[1])
+            args["UN"] = self.np(early[0]) + conn.replace(" then ", " then to ") + self.np(early[1])
+        settle = late.kind == "settle"
+        args["VI"] = self.imp(late)
+        if not settle:
+            args["VG"] = self.ger(late)
+            args["VB"] = self.base(late)
+        if late.kind != "any":
+            args["VN"] = self._x(late)
+        weights = [
+            0.3,  # after
+            0.1 if go_only else 0.0,  # after + noun phrase
+            0.0 if settle else 0.2,  # before
+            0.2,  # but first
+            0.25 if go_only and late.kind != "any" else 0.0,  # via
+        ]
+        kind = r.weighted(weights)
+        if kind == 4:
+            if not settle and r.chance(0.3):
+                t = r.pick(ph.PAIR_VIA)
+            elif settle:
+                t = r.pick(_VIA_TO_END) + r.pick(ph.SETTLE_TAIL)
+            else:
+                t = r.pick(ph.PAIR_VIA_END)
+            text = _fill(r, t, args)
+            return _Seg(text, len(early) + 1, verb=not t.startswith("through"))
+        table = (ph.PAIR_AFTER, ph.PAIR_AFTER_NP, ph.PAIR_BEFORE, ph.PAIR_FIRST)[kind]
+        t = _choose(r, table, args)
+        last_slot = _parts(t)[-2] if len(_parts(t)) > 1 else ""
+        closed = last_slot.startswith("U") and not _parts(t)[-1].strip(" ,.")
+        verb = t.startswith(("{UI}", "{VI}"))
+        return _Seg(_fill(r, t, args), len(early) + 1, closed=closed or kind == 3, verb=verb)
+
+    # -- constraints -------------------------------------------------------------------
+    def _glob_args(self, g: _Glob) -> dict[str, str]:
+        if g.kind == "never":
+            na = self.conj([self.place(a) for a in g.atoms], atoms=g.atoms)
+            no = self.alts(g.atoms) if len(g.atoms) > 1 else na
+            if len(g.atoms) > 2 and self.r.chance(0.1):
+                no = "any of " + no
+            return {"Na": na, "No": no, "be": "is" if len(g.atoms) == 1 else "are"}
+        if g.kind == "always":
+            return {"V": self.alts(g.atoms, either=0.3), "P": self.prep(g.atoms[0])}
+        return {"F": self.place(g.atoms[0]), "P": self.prep(g.atoms[0], _FROM_PREP)}
+
+    def glob(self, g: _Glob, where: str) -> str:
+        """A constraint or origin as a phrase before ("pre"), between or after the steps."""
+        return _fill(self.r, self.r.pick(_GLOBAL_T[g.kind, where]), self._glob_args(g))
+
+    # -- the whole command -------------------------------------------------------------
+    def command(self, units: list[_Unit], globs: list[_Glob]) -> tuple[str, str]:
+        """The command and its sketch text."""
+        for _ in range(8):
+            text, sketch = self._command(units, globs)
+            if not _ORDINAL_BEFORE_PLACE.search(text):
+                break
+        return self.finish(text), sketch
+
+    def _command(self, units: list[_Unit], globs: list[_Glob]) -> tuple[str, str]:
+        r = self.r
+        self.terse = r.chance(0.1)
+        segs = self.segments(units)
+        bounds = [0]
+        for s in segs:
+            bounds.append(bounds[-1] + s.n)
+        pre: list[_Glob] = []
+        post: list[_Glob] = []
+        mid: dict[int, list[_Glob]] = {}
+        fused: _Glob | None = None
+        for g in globs:
+            x = r.u()
+            if g.kind == "from":
+                u0 = units[0]
+                if x < 0.45 and segs[0].n == 1 and u0.kind in ("go", "settle") and not u0.back:
+                    fused = g
+                elif x < 0.8:
+                    pre.append(g)
+                else:
+                    post.append(g)
+            elif x < (0.4 if g.kind == "always" else 0.3):
+                pre.append(g)
+            elif len(segs) > 1 and x > 0.9:
+                mid.setdefault(1 + r.below(len(segs) - 1), []).append(g)
+            else:
+                post.append(g)
+        if len(pre) > 1 and r.chance(0.5):
+            pre.reverse()
+        # the text
+        pieces = [self.glob(g, "pre") for g in pre]
+        for g in pre:
+            g.pos = 0
+        if fused is not None:
+            u0 = units[0]
+            t = r.pick(ph.FROM_FUSED)
+            if u0.kind == "settle":
+                t += r.pick(ph.SETTLE_TAIL)
+            args = self._glob_args(fused)
+            args["X"] = self._x(u0)
+            segs[0] = _Seg(_fill(r, t, args), 1, verb=t.startswith(("{go}", "go", "get")))
+            fused.pos = 0
+            pre.append(fused)
+        body = segs[0].text
+        if len(segs) > 1 and not pre and r.chance(0.2 if segs[0].verb else 0.1):
+            body = _fill(r, "{first}", {}) + " " + body
+        for t in range(1, len(segs)):
+            prev, seg = segs[t - 1], segs[t]
+            gap = ""
+            for g in mid.get(t, []):
+                g.pos = bounds[t]
+                gap += self.glob(g, "mid")
+            last = t == len(segs) - 1 and len(segs) > 1
+            if prev.closed:
+                conn = r.pick(_BREAKS_NP if seg.np else _BREAKS)
+            elif seg.np:
+                conn = _fill(r, "{finally_np}" if last and r.chance(0.3) else "{then_np}", {})
+            elif last and r.chance(0.35 if len(segs) > 2 else 0.15):
+                conn = _fill(r, "{finally}", {})
+            elif prev.go and r.chance(0.06):
+                conn = _fill(r, "{then_there}", {})
+            else:
+                conn = _fill(r, "{then}", {})
+            if gap:
+                conn = " " + conn.lstrip(",;. ")
+            body += gap + conn + " " + seg.text
+        for g in post:
+            g.pos = bounds[-1]
+            if g.kind == "from" and len(units) == 1 and units[0].kind == "go" and r.chance(0.4):
+                body += " from " + self.place(g.atoms[0])
+            else:
+                body += self.glob(g, "post")
+        text = " ".join([*pieces, body])
+        # sketch text: globals where they are mentioned, steps in execution order
+        order = [g for g in pre] + [g for t in sorted(mid) for g in mid[t]] + post
+        items: list[str] = []
+        k = 0
+        for b, u in enumerate(units):
+            while k < len(order) and order[k].pos <= b:
+                items.append(order[k].kind + " " + " or ".join(order[k].atoms))
+                k += 1
+            items += u.items()
+        items += [g.kind + " " + " or ".join(g.atoms) for g in order[k:]]
+        return text, " ".join(items)
+
+    def finish(self, text: str, lead: Sequence[str] = ph.WORDS["lead"]) -> str:
+        """Lead, ending, typos; place markers removed and punctuation tidied."""
+        r = self.r
+        first = text.split(" ", 1)[0].rstrip(",.:")
+        question = False
+        if r.chance(0.1 if self.terse else 0.3):
+            if first in ph.CLAUSE_FIRST or first.startswith(_PLACE_OPEN):
+                text = r.pick(ph.WORDS["lead_clause"]) + " " + text
+            else:
+                start = r.pick(lead)
+                question = start in _QUESTION_LEADS
+                text = start + " " + text
+        if question and r.chance(0.6):
+            text += "?"
+        elif r.chance(0.45):
+            text += _fill(r, "{end}", {})
+        if r.chance(0.1):
+            text = self._typo(text)
+        text = " ".join(text.replace(_PLACE_OPEN, "").replace(_PLACE_CLOSE, "").split())
+        for old, new in _TIDY:
+            if old in text:
+                text = text.replace(old, new)
+        return text.strip(" ,;")
+
+    def _typo(self, text: str) -> str:
+        """One misspelt word, outside the place phrases."""
+        r = self.r
+        pieces = re.split("(\x01[^\x02]*\x02)", text)
+        k = 2 * r.below((len(pieces) + 1) // 2)
+        piece = pieces[k]
+        known = list(_MISSPELT_RE.finditer(piece))
+        if known and r.chance(0.6):
+            m = known[r.below(len(known))]
+            new = r.pick(ph.MISSPELT[m.group(1)])
+        else:
+            words = list(_WORD_RE.finditer(piece))
+            if not words:
+                return text
+            m = words[r.below(len(words))]
+            w = m.group(0)
+            j = 1 + r.below(len(w) - 2)
+            op = r.below(3)
+            new = (
+                w[:j] + w[j + 1 :]
+                if op == 0
+                else w[: j - 1] + w[j] + w[j - 1] + w[j + 1 :]
+                if op == 1
+                else w[:j] + w[j] + w[j:]
+            )
+        if not all(self.w.clean(t) for t in new.split()):
+            return text
+        pieces[k] = piece[: m.start()] + new + piece[m.end() :]
+        return "".join(pieces)
+
+
+_GLOBAL_T = {
+    ("never", "pre"): ph.NEVER_PRE,
+    ("never", "post"): ph.NEVER_GER,
+    ("never", "mid"): ph.NEVER_MID,
+    ("always", "pre"): ph.ALWAYS_PRE,
+    ("always", "post"): ph.ALWAYS_GER,
+    ("always", "mid"): ph.ALWAYS_MID,
+    ("from", "pre"): ph.FROM_PRE,
+    ("from", "post"): ph.FROM_POST,
+}
+_VIA_TO_END = tuple(t for t in ph.PAIR_VIA_END if t.endswith("{VN}"))
+
+
+def _pairable(early: list[_Unit], late: _Unit) -> bool:
+    return all(u.kind in ("go", "any") for u in early) and late.kind in ("go", "any", "settle")
+
+
+def _old_shape(r: _Rand, world: _World, real: _Realiser) -> tuple[str, str]:
+    """A command of the five-template grammar, with its sketch."""
+    t = ("reach", "sequence", "until", "avoid", "stay")[r.weighted((0.5, 1, 1, 1, 1))]
+    names = world.names
+    a = names[r.below(len(names))]
+    b = a
+    while b == a:
+        b = names[r.below(len(names))]
+    phrase = r.pick(PHRASES[t])
+    text = _fill(r, phrase, {"a": real.place(a), "b": real.place(b)}, SLOTS)
+    b_first = "{b}" in phrase and phrase.index("{b}") < phrase.index("{a}")
+    if t == "reach":
+        sketch = f"settle {a}" if phrase.endswith("stay there") else f"go {a}"
+    elif t == "sequence":
+        sketch = (
+            f"from {a} go {b}" if phrase.startswith(("go from", "start at")) else f"go {a} go {b}"
+        )
+    elif t == "until":
+        sketch = f"shun {a} go {b}"
+    else:
+        g = ("never " if t == "avoid" else "always ") + b
+        sketch = f"{g} go {a}" if b_first else f"go {a} {g}"
+    return real.finish(text, SLOTS["lead"]), sketch
+
+
+def generate_sketches(
+    n: int,
+    *,
+    seed: int | np.random.Generator | None = 0,
+    propositions: Iterable[str] | None = None,
+) -> list[Pair]:
+    """Sample commands of the recursive grammar with their sketches.
+
+    Args:
+        n: number of pairs.
+        seed: the random source (the same seed gives the same pairs).
+        propositions: the names to refer to (default: the corpus' twelve).
+
+    Returns:
+        The pairs; ``formula`` is the grounded sketch text (see :mod:`apmdp.lang.sketch`),
+        e.g. ``go red_room go blue_room never green_room``.
+
+    Raises:
+        ValueError: no proposition given has a referring expression.
+    """
+    props = list(dict.fromkeys(CORPUS_PROPOSITIONS if propositions is None else propositions))
+    if not props:
+        raise ValueError("the grammar needs at least one proposition")
+    gen = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    r = _Rand(gen)
+    world = _World.build(props)
+    sampler = _Sampler(r, world)
+    real = _Realiser(r, world)
+    out = []
+    for _ in range(n):
+        if len(world.names) >= 2 and r.chance(0.1):
+            real.terse = False
+            out.append(Pair(*_old_shape(r, world, real)))
+            continue
+        units, globs = sampler.sample()
+        sampler.ground(units, globs)
+        out.append(Pair(*real.command(units, globs)))
     return out

@@ -1,0 +1,151 @@
+"""The recursive sketch grammar: determinism, lifting, well-formed sketches, coverage."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+import pytest
+
+from apmdp.lang.lifting import Lexicon
+from apmdp.lang.sketch import GLOBAL_KINDS, KINDS, STEP_KINDS, Sketch, parse_sketch
+from apmdp.lang.synthetic import generate, generate_sketches
+from apmdp.ltl import parse
+
+LEX = Lexicon()
+PAIRS = generate_sketches(4000, seed=3)
+SKETCHES = [parse_sketch(p.formula) for p in PAIRS]
+
+
+def _groups(sketch: Sketch) -> list[tuple[str, list[tuple[str, ...]]]]:
+    return sketch.steps()
+
+
+def test_same_seed_same_pairs_other_seed_other_pairs() -> None:
+    a = generate_sketches(300, seed=11)
+    assert a == generate_sketches(300, seed=11)
+    assert a == generate_sketches(300, seed=np.random.default_rng(11))
+    b = generate_sketches(300, seed=12)
+    assert sum(x != y for x, y in zip(a, b, strict=True)) > 250
+    # a prefix of a longer draw is the shorter draw
+    assert generate_sketches(50, seed=11) == a[:50]
+
+
+def test_every_place_lifts_and_nothing_else_does() -> None:
+    for pair, sketch in zip(PAIRS, SKETCHES, strict=True):
+        lifted = LEX.lift(pair.sentence)
+        assert set(lifted.referents) == set(sketch.places), (pair, lifted.text)
+
+
+def test_sketches_are_well_formed_and_compose() -> None:
+    for pair, sketch in zip(PAIRS, SKETCHES, strict=True):
+        assert str(sketch) == pair.formula
+        steps = [it for it in sketch.items if it.kind in STEP_KINDS]
+        assert steps, pair
+        # a place avoided for the whole task is never also a goal or a place held
+        avoided = {a for it in sketch.items if it.kind == "never" for a in it.atoms}
+        others = {a for it in sketch.items if it.kind != "never" for a in it.atoms}
+        assert not avoided & others, pair
+        # one invariant and one origin at most
+        kinds = Counter(it.kind for it in sketch.items)
+        assert kinds["always"] <= 1 and kinds["from"] <= 1, pair
+        # the formula the sketch composes to parses
+        parse(sketch.formula_text())
+
+
+def test_sentences_are_clean() -> None:
+    for pair in PAIRS:
+        s = pair.sentence
+        assert s and s == s.strip() and "  " not in s, pair
+        assert "\x01" not in s and "\x02" not in s and "{" not in s, pair
+
+
+def test_distribution_covers_every_kind_and_size() -> None:
+    n = len(SKETCHES)
+    kinds = Counter(it.kind for s in SKETCHES for it in s.items)
+    assert set(kinds) == set(KINDS)
+    for kind in KINDS:
+        assert kinds[kind] >= 0.02 * n, (kind, kinds)
+    places = Counter(len(s.places) for s in SKETCHES)
+    for k in range(1, 7):
+        assert places[k] >= 0.07 * n, places
+    assert max(places) == 6
+    steps = Counter(len(_groups(s)) for s in SKETCHES)
+    assert all(steps[k] > 0 for k in range(1, 6)), steps
+    groups = Counter(len(m) for s in SKETCHES for kind, m in _groups(s) if kind == "any")
+    assert groups[2] and groups[3] and groups[4], groups
+    choices = Counter(len(it.atoms) for s in SKETCHES for it in s.items if it.kind == "go")
+    assert choices[2] >= 0.02 * n and choices[3] > 0, choices
+    nevers = Counter(sum(len(it.atoms) for it in s.items if it.kind == "never") for s in SKETCHES)
+    assert nevers[1] and nevers[2] and nevers[3], nevers
+
+
+def test_combinations_and_positions() -> None:
+    def where(sketch: Sketch, kind: str) -> set[str]:
+        """Whether a global item stands before, between or after the steps."""
+        out = set()
+        idx = [i for i, it in enumerate(sketch.items) if it.kind in STEP_KINDS]
+        for i, it in enumerate(sketch.items):
+            if it.kind == kind:
+                out.add("first" if i < idx[0] else "last" if i > idx[-1] else "between")
+        return out
+
+    for kind in GLOBAL_KINDS:
+        seen = set().union(*(where(s, kind) for s in SKETCHES))
+        assert {"first", "last"} <= seen, (kind, seen)
+    assert any("between" in where(s, "never") for s in SKETCHES)
+    texts = [p.formula for p in PAIRS]
+    # hold/shun followed by go and by settle, after earlier steps too
+    for kind in ("hold", "shun"):
+        followers = Counter(
+            s.items[i + 1].kind
+            for s in SKETCHES
+            for i, it in enumerate(s.items[:-1])
+            if it.kind == kind
+        )
+        assert set(followers) <= {"go", "settle", "never", "always", "from"}
+        assert followers["go"] and followers["settle"], followers
+        assert any(t.split(" ", 1)[0] == "go" and f" {kind} " in t for t in texts)
+    # a place revisited; several never items; never + always + from in one sketch
+    assert any(len(s.places) < sum(len(it.atoms) for it in s.items) for s in SKETCHES)
+    assert any(sum(it.kind == "never" for it in s.items) >= 2 for s in SKETCHES)
+    assert any({"never", "always", "from"} <= {it.kind for it in s.items} for s in SKETCHES)
+    # an any-order group next to a sequence step, and a settle at the end of a sequence
+    assert any(" any " in t and t.startswith("go ") for t in texts)
+    assert any(len(_groups(s)) >= 3 and _groups(s)[-1][0] == "settle" for s in SKETCHES)
+
+
+def test_the_five_first_grammar_shapes_map_to_sketches() -> None:
+    shapes = Counter()
+    for s in SKETCHES:
+        kinds = " ".join(it.kind for it in s.items)
+        if len(s.places) == 2:
+            shapes[kinds] += 1
+    for kinds in ("go go", "shun go", "go never", "never go", "go always", "always go"):
+        assert shapes[kinds] > 0, shapes
+    assert any(p.formula.count(" ") == 1 and p.formula.startswith("go ") for p in PAIRS)
+
+
+def test_other_worlds_names_lift() -> None:
+    props = ["kitchen", "room_3", "dining_hall", "floor_2", "garage", "floor_1"]
+    lex = Lexicon(props)
+    for pair in generate_sketches(1500, seed=5, propositions=props):
+        sketch = parse_sketch(pair.formula)
+        assert set(sketch.places) <= set(props)
+        assert set(lex.lift(pair.sentence).referents) == set(sketch.places), pair
+
+
+def test_few_propositions() -> None:
+    for pair in generate_sketches(200, seed=1, propositions=["red_room", "blue_room"]):
+        assert len(parse_sketch(pair.formula).places) <= 2
+    assert {p.formula for p in generate_sketches(20, propositions=["kitchen"])} <= {
+        "go kitchen",
+        "settle kitchen",
+    }
+    with pytest.raises(ValueError):
+        generate_sketches(1, propositions=[])
+
+
+def test_first_grammar_still_generates_formulas() -> None:
+    pairs = generate(50, seed=2)
+    assert len(pairs) == 50 and all(" ( " in p.formula for p in pairs)
