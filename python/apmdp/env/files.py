@@ -22,13 +22,20 @@ Instead of ``[[layers]]`` a world may be given by generator parameters, a ``[gri
 with the arguments of :func:`apmdp.env.grid.grid` (``rooms_x``, ``rooms_y``, ``floors``,
 ``room_size``, ``connection``, ``shaft``, ``internal_walls``). When the rooms of a layer lie
 on different floors, a top-level ``room_floors = [[room, floor], ...]`` replaces the
-layers' ``floor`` keys. Files are parsed as data (no code), with a size limit.
+layers' ``floor`` keys.
+
+Files are parsed as data (no code) under the size policy of :mod:`apmdp.limits`: at most
+:data:`MAX_FILE_BYTES`, nested at most :data:`~apmdp.limits.NESTING_DEPTH` levels,
+integers of at most :data:`~apmdp.limits.INT_DIGITS` digits, and a world whose size is
+checked before it is built. Anything else is a :class:`~apmdp.errors.WorldFileError` (or
+another :class:`~apmdp.errors.WorldError`) naming the key, the layer or the line.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
@@ -36,6 +43,8 @@ from typing import Any
 
 import numpy as np
 
+from apmdp import limits
+from apmdp._messages import quote
 from apmdp.env.grid import grid
 from apmdp.env.maps import format_layer, parse_layer
 from apmdp.env.world import World
@@ -44,8 +53,12 @@ from apmdp.errors import DuplicateNameError, WorldError, WorldFileError
 __all__ = ["FORMAT_VERSION", "MAX_FILE_BYTES", "load_world", "save_world", "world_from_dict"]
 
 FORMAT_VERSION = 1
-#: World files larger than this are refused.
-MAX_FILE_BYTES = 64 * 1024 * 1024
+#: World files larger than this are refused (:data:`apmdp.limits.WORLD_FILE_BYTES`).
+MAX_FILE_BYTES = limits.WORLD_FILE_BYTES
+#: Integers in a world file are below this in magnitude (INT_DIGITS digits).
+_INT_BOUND = 10**limits.INT_DIGITS
+#: Python refuses to convert integers longer than this from text (sys.int_info).
+_PY_INT_DIGITS = 4300
 
 _TOP_KEYS = {"format", "name", "start", "slip", "layers", "grid", "places", "room_floors"}
 _GRID_KEYS = {
@@ -78,6 +91,10 @@ def _keys(table: Mapping[str, Any], allowed: set[str], where: str) -> None:
 def _int(value: object, where: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
         raise WorldFileError(f"{where} must be an integer, got {value!r}")
+    if not -_INT_BOUND < value < _INT_BOUND:
+        raise WorldFileError(
+            f"{where} is {limits.format_int(value)}: more than {limits.INT_DIGITS} digits"
+        )
     return value
 
 
@@ -106,7 +123,7 @@ def world_from_dict(data: Mapping[str, Any], *, default_name: str = "world") -> 
     _keys(data, _TOP_KEYS, "world file")
     if "format" not in data:
         raise WorldFileError("world file: missing key 'format' (use format = 1)")
-    if data["format"] != FORMAT_VERSION or isinstance(data["format"], bool):
+    if type(data["format"]) is not int or data["format"] != FORMAT_VERSION:
         raise WorldFileError(
             f"world file: unsupported format {data['format']!r}; this reads {FORMAT_VERSION}"
         )
@@ -240,29 +257,109 @@ def load_world(path: str | os.PathLike[str]) -> World:
         WorldFileError: Unreadable, too large, not valid TOML/JSON, or malformed.
         WorldError: Any error of :class:`World`.
     """
+    from apmdp._fileio import read_bytes_limited
+
     p = Path(path)
     suffix = _suffix(p)
+    raw = read_bytes_limited(p, MAX_FILE_BYTES, what="world file", error=WorldFileError)
+    where = f"world file {quote(p)}"
+    limits.check_size(
+        where,
+        len(raw),
+        bytes_each=limits.WORLD_FILE_BYTES_EACH,
+        unit=" bytes",
+        error=WorldFileError,
+    )
     try:
-        size = p.stat().st_size
-    except OSError as exc:
-        raise WorldFileError(f"cannot read world file {str(p)!r}: {exc.strerror}") from None
-    if size > MAX_FILE_BYTES:
-        raise WorldFileError(
-            f"world file {str(p)!r} is {size} bytes; the limit is {MAX_FILE_BYTES}"
-        )
-    raw = p.read_bytes()
-    try:
-        text = raw.decode("utf-8")
+        text = raw.decode("utf-8-sig")  # a byte order mark (some editors write one) is skipped
     except UnicodeDecodeError as exc:
-        raise WorldFileError(f"world file {str(p)!r} is not UTF-8: {exc}") from None
+        raise WorldFileError(f"{where} is not UTF-8: {exc}") from None
+    del raw
     try:
         if suffix == ".toml":
             data: Any = tomllib.loads(text)
         else:
             data = json.loads(text, object_pairs_hook=_no_duplicate_keys)
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
-        raise WorldFileError(f"world file {str(p)!r}: {exc}") from None
+    except WorldFileError:
+        raise
+    except RecursionError:
+        raise WorldFileError(f"{where}: {_too_deep(text)}") from None
+    except ValueError as exc:  # TOMLDecodeError and JSONDecodeError are ValueErrors
+        long_int = re.search(rf"[0-9_]{{{_PY_INT_DIGITS + 1},}}", text)
+        if long_int is not None and not isinstance(
+            exc, (tomllib.TOMLDecodeError, json.JSONDecodeError)
+        ):
+            line = text.count("\n", 0, long_int.start()) + 1
+            raise WorldFileError(
+                f"{where}, line {line}: an integer of {long_int.end() - long_int.start()} "
+                f"characters; integers have at most {limits.INT_DIGITS} digits"
+            ) from None
+        raise WorldFileError(f"{where}: {exc}") from None
+    depth = _depth(data)
+    if depth > limits.NESTING_DEPTH:
+        raise WorldFileError(f"{where}: {_too_deep(text)}")
     return world_from_dict(data, default_name=p.stem)
+
+
+def _depth(data: Any) -> int:
+    """How deep tables and arrays nest in parsed data (iteratively: no recursion)."""
+    deepest = 0
+    stack: list[tuple[Any, int]] = [(data, 1)]
+    while stack:
+        value, depth = stack.pop()
+        if depth > deepest:
+            deepest = depth
+            if deepest > limits.NESTING_DEPTH:
+                break
+        children = value.values() if isinstance(value, dict) else value
+        stack.extend((v, depth + 1) for v in children if isinstance(v, (dict, list)))
+    return deepest
+
+
+def _too_deep(text: str) -> str:
+    """The message for a file nested too deeply, with the line where it passes the limit."""
+    line = _nesting_line(text, limits.NESTING_DEPTH)
+    at = f"line {line}: " if line is not None else ""
+    return f"{at}tables and arrays nest more than {limits.NESTING_DEPTH} levels deep"
+
+
+def _nesting_line(text: str, limit: int) -> int | None:
+    """The 1-based line where brackets outside strings and comments first nest past ``limit``.
+
+    Only for messages, after a file failed: it reads TOML's and JSON's strings (basic,
+    literal, multi-line) and TOML's comments well enough to find the line.
+    """
+    depth, line, i, n = 0, 1, 0, len(text)
+    delim = ""
+    while i < n:
+        ch = text[i]
+        if ch == "\n":
+            line += 1
+        if delim:
+            if ch == "\\" and delim[0] == '"':
+                line += text[i + 1 : i + 2] == "\n"
+                i += 2
+                continue
+            if text.startswith(delim, i):
+                i += len(delim)
+                delim = ""
+                continue
+        elif ch == "#":
+            end = text.find("\n", i)
+            i = n if end < 0 else end
+            continue
+        elif ch in "\"'":
+            delim = ch * 3 if text.startswith(ch * 3, i) else ch
+            i += len(delim)
+            continue
+        elif ch in "[{":
+            depth += 1
+            if depth > limit:
+                return line
+        elif ch in "]}":
+            depth -= 1
+        i += 1
+    return None
 
 
 def _no_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:

@@ -26,19 +26,24 @@ from typing import Any
 
 import numpy as np
 
-from apmdp.env.world import World
+from apmdp import limits
+from apmdp.env.world import World, check_world_size
 from apmdp.errors import WorldError
 
 __all__ = ["CONNECTIONS", "MAX_GRID_CELLS", "grid"]
 
 CONNECTIONS = ("shaft", "stairs", "open")
-#: Upper bound on X*Y*Z (walls included) of a generated world.
-MAX_GRID_CELLS = 1 << 28
+#: Upper bound on X*Y*Z (walls included) of a generated world; below it, the memory limit
+#: of :mod:`apmdp.limits` decides (8 GiB by default: about 1.5 x 10^8 cells).
+MAX_GRID_CELLS = limits.WORLD_CELLS
 
 
 def _positive(value: object, what: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
         raise WorldError(f"grid: {what} must be a positive integer, got {value!r}")
+    if value < 1:
+        shown = limits.format_int(int(value))
+        raise WorldError(f"grid: {what} must be a positive integer, got {shown}")
     return int(value)
 
 
@@ -92,7 +97,7 @@ def grid(
     ry = _positive(rooms_y, "rooms_y")
     nf = _positive(floors, "floors")
     sx, sy = _room_size(room_size)
-    if connection not in CONNECTIONS:
+    if not isinstance(connection, str) or connection not in CONNECTIONS:
         raise WorldError(
             f"grid: unknown connection {connection!r}; known: {', '.join(CONNECTIONS)}"
         )
@@ -114,9 +119,7 @@ def grid(
             )
     nx, ny = rx * sx, ry * sy
     layers = nf if connection == "open" else 2 * nf
-    total = nx * ny * layers
-    if total > MAX_GRID_CELLS:
-        raise WorldError(f"grid: {nx}x{ny}x{layers} = {total} cells exceeds {MAX_GRID_CELLS}")
+    check_world_size((nx, ny, layers), "grid")
 
     xs = np.arange(nx, dtype=np.int32)
     ys = np.arange(ny, dtype=np.int32)

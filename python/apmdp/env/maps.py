@@ -12,7 +12,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from apmdp.env.world import World, as_int_array
+from apmdp._messages import quote
+from apmdp.env.world import World, as_int_array, check_world_size
 from apmdp.errors import WorldError
 
 __all__ = ["format_layer", "from_layers", "parse_layer"]
@@ -35,30 +36,39 @@ def parse_layer(text: str, z: int) -> np.ndarray:
     """
     if not isinstance(text, str):
         raise WorldError(f"layer z={z}: the map must be a string, got {type(text).__name__}")
-    rows = []
-    for line in text.splitlines():
-        tokens = line.split(";", 1)[0].split()
-        if tokens:
-            rows.append(tokens)
-    if not rows:
+    # Rows are converted one at a time, so that a large map never holds more than one row
+    # of tokens as Python strings; a first pass counts the rows (the top one is y = Y).
+    lines = text.splitlines()
+    n_rows = sum(1 for line in lines if line.split(";", 1)[0].strip())
+    if not n_rows:
         raise WorldError(f"layer z={z}: the map is empty")
-    width = len(rows[0])
-    out = np.zeros((len(rows), width), dtype=np.int32)
-    for r, tokens in enumerate(rows):
-        y = len(rows) - r
-        if len(tokens) != width:
+    out: np.ndarray | None = None
+    y = n_rows + 1
+    for line in lines:
+        tokens = line.split(";", 1)[0].split()
+        if not tokens:
+            continue
+        y -= 1
+        if out is None:
+            check_world_size((len(tokens), n_rows, 1), f"layer z={z}")
+            out = np.zeros((n_rows, len(tokens)), dtype=np.int32)
+        elif len(tokens) != out.shape[1]:
             raise WorldError(
-                f"layer z={z}, row y={y}: {len(tokens)} cells, expected {width} like the top row"
+                f"layer z={z}, row y={y}: {len(tokens)} cells, expected {out.shape[1]} like "
+                "the top row"
             )
+        row = out[y - 1]
         for c, tok in enumerate(tokens):
             if tok in _WALLS:
                 continue
-            if not tok.isdigit() or tok.startswith("0") or len(tok) > 9:
+            # isascii: str.isdigit also accepts superscripts and other scripts' digits.
+            if not (tok.isascii() and tok.isdigit()) or tok.startswith("0") or len(tok) > 9:
                 raise WorldError(
-                    f"layer z={z}, cell ({c + 1}, {y}): bad token {tok!r} "
-                    "(a room number >= 1 or # for a wall)"
+                    f"layer z={z}, cell ({c + 1}, {y}): bad token {quote(tok, 40)} "
+                    "(a room number 1..999999999 or # for a wall)"
                 )
-            out[y - 1, c] = int(tok)
+            row[c] = int(tok)
+    assert out is not None
     return out
 
 

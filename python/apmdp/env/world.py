@@ -7,6 +7,7 @@ array over cells (``room_index``, masks, letters, the successor table) uses that
 
 from __future__ import annotations
 
+import math
 import os
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
@@ -15,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from apmdp import limits
 from apmdp.env import dynamics
 from apmdp.env.actions import DELTAS, action_id
 from apmdp.env.hierarchy import BlockGraph, block_graph, partition
@@ -30,10 +32,53 @@ from apmdp.errors import (
 if TYPE_CHECKING:
     from apmdp.mdp import MDP
 
-__all__ = ["Cell", "World"]
+__all__ = ["Cell", "World", "check_world_size"]
 
 Cell = tuple[int, int, int]
-_MAX_CELLS = 2**31 - 2
+_MAX_CELLS = limits.WORLD_CELLS
+
+
+def check_world_size(shape: Sequence[int], what: str) -> int:
+    """Refuse a world grid too large to build, before anything of its size is allocated.
+
+    The size policy is :mod:`apmdp.limits`: at most :data:`~apmdp.limits.WORLD_CELLS` grid
+    cells, and no more than the memory limit at
+    :data:`~apmdp.limits.WORLD_CELL_BYTES_EACH` bytes per grid cell (8 GiB by default:
+    about 1.5 x 10^8 cells; ``APMDP_MEMORY_LIMIT`` changes it).
+
+    Args:
+        shape: The grid's (X, Y, Z) sizes (walls included), Python ints.
+        what: The world as the input names it (``"grid"``, ``"world 'two_rooms'"``).
+
+    Returns:
+        The number of grid cells X * Y * Z.
+
+    Raises:
+        WorldError: The grid has too many cells, naming its sizes and the limit.
+    """
+    sizes = [int(v) for v in shape]
+    cells = math.prod(sizes)
+    return limits.check_size(
+        f"{what} {' x '.join(limits.format_int(v) for v in sizes)}",
+        cells,
+        limit=limits.WORLD_CELLS,
+        bytes_each=limits.WORLD_CELL_BYTES_EACH,
+        unit=" cells",
+        error=WorldError,
+    )
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def _names(names: object, what: str) -> Any:
+    if isinstance(names, str) or (isinstance(names, Iterable) and not isinstance(names, bytes)):
+        return names
+    raise WorldError(
+        f"{what} must be a proposition name or an iterable of names, got "
+        f"{type(names).__name__} {names!r}"
+    )
 
 
 def as_int_array(values: object, what: str) -> np.ndarray:
@@ -86,6 +131,7 @@ class World:
         arr = as_int_array(rooms, "rooms")
         if arr.ndim != 3 or 0 in arr.shape:
             raise WorldError(f"rooms must be a non-empty (X, Y, Z) array, got shape {arr.shape}")
+        check_world_size(arr.shape, f"world {name!r}" if isinstance(name, str) else "world")
         if arr.size and (int(arr.min()) < 0 or int(arr.max()) > np.iinfo(np.int32).max):
             raise WorldError(
                 f"room numbers must be in 0..{np.iinfo(np.int32).max} (0 = wall), "
@@ -128,6 +174,7 @@ class World:
         """Build from a [Z, Y, X] int32 room array without copying (generators)."""
         self = cls.__new__(cls)
         nz, ny, nx = room_zyx.shape
+        check_world_size((nx, ny, nz), f"world {name!r}" if isinstance(name, str) else "world")
         self._setup(
             room_zyx,
             np.asarray(layer_floors, dtype=np.int64),
@@ -154,6 +201,13 @@ class World:
     ) -> None:
         if not isinstance(name, str) or not name:
             raise WorldError(f"world name must be a non-empty string, got {name!r}")
+        if not isinstance(check_reachable, (bool, np.bool_)):
+            raise WorldError(f"check_reachable must be a bool, got {check_reachable!r}")
+        if places is not None and not isinstance(places, Mapping):
+            raise WorldError(
+                f"places must be a mapping of names to places, got {type(places).__name__} "
+                f"{places!r}"
+            )
         self._name = name
         self._shape = shape
         self._recipe: dict[str, Any] | None = None
@@ -201,7 +255,9 @@ class World:
 
     @staticmethod
     def _check_slip(slip: object) -> float:
-        if isinstance(slip, bool) or not isinstance(slip, (int, float, np.floating)):
+        if isinstance(slip, (bool, np.bool_)) or not isinstance(
+            slip, (int, float, np.integer, np.floating)
+        ):
             raise WorldError(f"slip must be a number in [0, 1], got {slip!r}")
         s = float(slip)
         if not 0.0 <= s <= 1.0:
@@ -212,18 +268,21 @@ class World:
         coords: list[int] = []
         if isinstance(cell, Iterable) and not isinstance(cell, (str, bytes)):
             for v in cell:
-                if not isinstance(v, (int, np.integer)) or isinstance(v, (bool, np.bool_)):
+                if not _is_int(v):
                     coords = []
                     break
                 coords.append(int(v))
                 if len(coords) > 3:
                     break
         if len(coords) != 3:
-            raise CellError(f"{what} {cell!r} is not an (x, y, z) cell of integers")
+            raise CellError(
+                f"{what} {limits.format_value(cell)} is not a cell (x, y, z) of three integers"
+            )
         x, y, z = coords
         nx, ny, nz = self._shape
         if not (1 <= x <= nx and 1 <= y <= ny and 1 <= z <= nz):
-            raise CellError(f"{what} ({x}, {y}, {z}) is out of bounds (1..{nx}, 1..{ny}, 1..{nz})")
+            shown = ", ".join(limits.format_int(v) for v in coords)
+            raise CellError(f"{what} ({shown}) is out of bounds (1..{nx}, 1..{ny}, 1..{nz})")
         if self._room_zyx[z - 1, y - 1, x - 1] == 0:
             raise CellError(f"{what} ({x}, {y}, {z}) is a wall")
         return (x, y, z)
@@ -359,7 +418,13 @@ class World:
 
         Returns:
             int32 [hi - lo, 3] array of (x, y, z).
+
+        Raises:
+            WorldError: ``lo`` or ``hi`` is not an integer (or ``None`` for ``hi``).
         """
+        for what, v in (("lo", lo), ("hi", hi)):
+            if not (_is_int(v) or (v is None and what == "hi")):
+                raise WorldError(f"free_cells: {what} must be an integer, got {v!r}")
         lin = self._lin[lo:hi]
         nx, ny, _ = self._shape
         out = np.empty((lin.shape[0], 3), dtype=np.int32)
@@ -429,13 +494,17 @@ class World:
 
     def _room_k(self, room: int) -> int:
         try:
-            return self._room_pos[room]
+            if not _is_int(room):
+                raise TypeError
+            return self._room_pos[int(room)]
         except (KeyError, TypeError):
             raise UnknownPlaceError(f"world {self._name!r} has no room {room!r}") from None
 
     def _floor_k(self, floor: int) -> int:
         try:
-            return self._floor_pos[floor]
+            if not _is_int(floor):
+                raise TypeError
+            return self._floor_pos[int(floor)]
         except (KeyError, TypeError):
             raise UnknownPlaceError(f"world {self._name!r} has no floor {floor!r}") from None
 
@@ -543,8 +612,9 @@ class World:
 
         Raises:
             UnknownPropositionError: Naming the first unknown name and listing the known ones.
+            WorldError: ``names`` is neither a name nor an iterable of names.
         """
-        self._labelling.check(names)
+        self._labelling.check(_names(names, "names"))
 
     def mask(self, prop: str) -> np.ndarray:
         """Where a proposition holds: bool [n_cells].
@@ -580,8 +650,9 @@ class World:
 
         Raises:
             UnknownPropositionError: If a name is not a proposition of this world.
+            WorldError: ``props`` is neither a name nor an iterable of names.
         """
-        return self._labelling.letters(props)
+        return self._labelling.letters(_names(props, "props"))
 
     # ----------------------------------------------------------------- export, files
 

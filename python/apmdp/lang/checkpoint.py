@@ -6,6 +6,17 @@ SHA-256 digest over all of it. Loading uses ``torch.load(..., weights_only=True)
 refuses any pickled object that is not plain data, so a malicious file cannot run code;
 then every field is validated and the digest recomputed, so a truncated, edited or
 incompatible file is a :class:`~apmdp.errors.CheckpointError`, never a crash.
+
+What the digest guards against: accidental damage (a truncated download, a corrupted
+disk, a file edited by hand or by a tool that did not recompute it). It is a plain,
+unkeyed SHA-256, so it is *not* a signature: anyone who edits a checkpoint can recompute
+it, and such a file loads. Safety against a hostile file comes from the rest:
+``weights_only=True`` (no code runs), the type checks of every field, and the size checks
+of :mod:`apmdp.limits` (vocabularies of at most :data:`~apmdp.limits.VOCAB_WORDS` words,
+weights no larger than the file limit and exactly the shapes the config implies, checked
+on the meta device before the network is built). Load checkpoints you trust for what
+they translate; an untrusted one can at worst be a bad translator, which ``apmdp plan``
+shows back in plain words before anything is flown.
 """
 
 from __future__ import annotations
@@ -19,6 +30,7 @@ from typing import Any
 
 import torch
 
+from apmdp import limits
 from apmdp._fileio import atomic_write_bytes, read_bytes_limited
 from apmdp.errors import CheckpointError
 from apmdp.lang.model import ModelConfig, Seq2Seq
@@ -29,7 +41,7 @@ __all__ = ["FORMAT", "MAX_CHECKPOINT_BYTES", "VERSION", "load_checkpoint", "save
 
 FORMAT = "apmdp.lang.seq2seq"
 VERSION = 1
-MAX_CHECKPOINT_BYTES = 256 * 1024 * 1024
+MAX_CHECKPOINT_BYTES = limits.CHECKPOINT_FILE_BYTES
 _KEYS = {
     "format",
     "version",
@@ -93,6 +105,30 @@ def _string_list(value: object, what: str) -> list[str]:
     return value
 
 
+def _check_tensor_sizes(p: Path, state: dict[str, torch.Tensor]) -> None:
+    """Refuse weights that claim more elements than the file holds, before reading them.
+
+    Every tensor must be dense and backed by its own storage (a stride-0 view of one
+    element could claim 10^9), and all of them together at most the file size limit.
+    """
+    total = 0
+    for name, tensor in state.items():
+        nbytes = tensor.numel() * tensor.element_size()
+        if tensor.layout != torch.strided or tensor.untyped_storage().nbytes() < nbytes:
+            raise CheckpointError(
+                f"{str(p)!r}: weight {name!r} of shape {tuple(tensor.shape)} is not a dense "
+                "tensor backed by its own data"
+            )
+        total += nbytes
+    limits.check_size(
+        f"checkpoint {str(p)!r}: the weights",
+        total,
+        limit=MAX_CHECKPOINT_BYTES,
+        unit=" bytes",
+        error=CheckpointError,
+    )
+
+
 def load_checkpoint(path: str | os.PathLike[str]) -> Translator:
     """Load a model saved by :func:`save_checkpoint`.
 
@@ -128,21 +164,38 @@ def load_checkpoint(path: str | os.PathLike[str]) -> Translator:
     config = ModelConfig.from_dict(payload["config"])
     src = _string_list(payload["source_vocab"], "source_vocab")
     tgt = _string_list(payload["target_vocab"], "target_vocab")
+    for what, words in (("source_vocab", src), ("target_vocab", tgt)):
+        limits.check_size(
+            f"checkpoint {str(p)!r}: {what}",
+            len(words),
+            limit=limits.VOCAB_WORDS,
+            unit=" words",
+            error=CheckpointError,
+        )
     state = payload["state_dict"]
     if not isinstance(state, dict) or not all(
         isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in state.items()
     ):
         raise CheckpointError(f"{str(p)!r}: state_dict is not a mapping of names to tensors")
+    _check_tensor_sizes(p, state)
     if not isinstance(payload["meta"], dict) or not isinstance(payload["digest"], str):
         raise CheckpointError(f"{str(p)!r}: meta or digest has the wrong type")
-    if _digest(payload) != payload["digest"]:
+    try:
+        digest = _digest(payload)
+    except (TypeError, ValueError, RecursionError) as exc:
+        raise CheckpointError(
+            f"{str(p)!r}: its metadata is not plain JSON data ({type(exc).__name__})"
+        ) from None
+    if digest != payload["digest"]:
         raise CheckpointError(
             f"{str(p)!r} fails its integrity check (SHA-256 digest mismatch): "
-            "the file was modified after it was saved"
+            "the file was corrupted, truncated or edited after it was saved"
         )
     source_vocab, target_vocab = Vocab(src), Vocab(tgt)
-    network = Seq2Seq(config, len(source_vocab), len(target_vocab))
-    expected = network.state_dict()
+    # The network's shapes, from its config and vocabularies, on the meta device (nothing
+    # allocated): weights that do not fit are refused before the network is built.
+    with torch.device("meta"):
+        expected = Seq2Seq(config, len(source_vocab), len(target_vocab)).state_dict()
     if set(expected) != set(state):
         missing, extra = sorted(set(expected) - set(state)), sorted(set(state) - set(expected))
         raise CheckpointError(
@@ -154,6 +207,7 @@ def load_checkpoint(path: str | os.PathLike[str]) -> Translator:
                 f"{str(p)!r}: weight {name!r} has shape {tuple(state[name].shape)} "
                 f"{state[name].dtype}, the config needs {tuple(tensor.shape)} {tensor.dtype}"
             )
+    network = Seq2Seq(config, len(source_vocab), len(target_vocab))
     network.load_state_dict(state, strict=True)
     network.eval()
     return Translator(config, source_vocab, target_vocab, network, meta=payload["meta"])
