@@ -7,7 +7,15 @@ from typing import Any
 
 import numpy as np
 
-from apmdp.errors import InvalidArgumentError, PlanCheckError, UnsupportedTaskError, WorldError
+from apmdp.env.world import World
+from apmdp.errors import (
+    AutomatonTooLargeError,
+    InvalidArgumentError,
+    PlanCheckError,
+    UnsupportedTaskError,
+)
+from apmdp.ltl import DEFAULT_MAX_STATES, DEFAULT_TIME_LIMIT
+from apmdp.limits import format_value
 from apmdp.plan.apmdp import ApmdpPlan, plan_apmdp
 from apmdp.plan.check import check, replay
 from apmdp.plan.hierarchy import hierarchy_of
@@ -26,43 +34,68 @@ _LEVEL_RULES = ("semantic", "syntactic")
 #: slip to west/east with slip/2 each: 1 - slip > slip / 2).
 MAX_SLIP = 2.0 / 3.0
 _REFINES = ("hop", "corridor")
+#: The largest count option (the core takes 64-bit counts; no plan comes near it).
+_MAX_COUNT = 2**63 - 1
 
 
-def _start_index(world: Any, start: Any) -> tuple[int, tuple[int, int, int]]:
-    cell = world.start if start is None else start
-    try:
-        cell = tuple(int(v) for v in cell)
-    except (TypeError, ValueError):
-        raise WorldError(f"start {start!r} is not a cell (x, y, z)") from None
-    if len(cell) != 3:
-        raise WorldError(f"start {start!r} is not a cell (x, y, z)")
-    return int(world.index_of(cell)), (cell[0], cell[1], cell[2])
+def _check_world(world: object) -> World:
+    """``world`` itself, or an :class:`InvalidArgumentError` saying what it is instead."""
+    if isinstance(world, World):
+        return world
+    hint = ""
+    if isinstance(world, str):
+        hint = f" (a world named on the command line is apmdp.worlds.get({format_value(world)}))"
+    kind = "None" if world is None else f"a {type(world).__name__} {format_value(world)}"
+    raise InvalidArgumentError(f"world is {kind}, expected an apmdp World{hint}")
+
+
+def _start_index(world: World, start: Any) -> tuple[int, tuple[int, int, int]]:
+    """The start's free-cell index and cell; integers only (no float is rounded)."""
+    if start is None:
+        return world.start_index, world.start
+    cell = world._check_cell(start, "start")
+    return world.index_of(cell), cell
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def _is_real(value: object) -> bool:
+    return _is_int(value) or isinstance(value, (float, np.floating))
+
+
+def _choice(name: str, value: object, choices: tuple[str, ...]) -> None:
+    if not isinstance(value, str) or value not in choices:
+        raise InvalidArgumentError(
+            f"{name} is {format_value(value)}, expected one of {', '.join(choices)}"
+        )
 
 
 def _validate(
     method: str, objective: str, level_rule: str, slip: float, max_paths: Any, max_plan_steps: Any
 ) -> None:
-    if method not in METHODS:
-        raise InvalidArgumentError(f"method is {method!r}, expected one of {', '.join(METHODS)}")
-    if objective not in OBJECTIVES:
+    _choice("method", method, METHODS)
+    _choice("objective", objective, OBJECTIVES)
+    _choice("level_rule", level_rule, _LEVEL_RULES)
+    if not (_is_real(slip) and 0.0 <= float(slip) < MAX_SLIP):
         raise InvalidArgumentError(
-            f"objective is {objective!r}, expected one of {', '.join(OBJECTIVES)}"
-        )
-    if level_rule not in _LEVEL_RULES:
-        raise InvalidArgumentError(
-            f"level_rule is {level_rule!r}, expected one of {', '.join(_LEVEL_RULES)}"
-        )
-    if not (isinstance(slip, int | float) and 0.0 <= float(slip) < MAX_SLIP):
-        raise InvalidArgumentError(
-            f"slip is {slip!r}, expected a probability in [0, {MAX_SLIP:.4f}): beyond it a "
-            "slip is likelier than the intended move and the most likely execution of a "
-            "policy is no plan"
+            f"slip is {format_value(slip)}, expected a probability in [0, {MAX_SLIP:.4f}): "
+            "beyond it a slip is likelier than the intended move and the most likely "
+            "execution of a policy is no plan"
         )
     for name, value in (("max_paths", max_paths), ("max_plan_steps", max_plan_steps)):
-        if value is not None and (
-            isinstance(value, bool) or not isinstance(value, int) or value < 1
-        ):
-            raise InvalidArgumentError(f"{name} is {value!r}, expected a positive int or None")
+        if value is not None and (not _is_int(value) or not 1 <= value <= _MAX_COUNT):
+            raise InvalidArgumentError(
+                f"{name} is {format_value(value)}, expected a positive int (at most 2**63 - 1) "
+                "or None"
+            )
+
+
+def _flag(name: str, value: object) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise InvalidArgumentError(f"{name} is {format_value(value)}, expected True or False")
+    return bool(value)
 
 
 def plan(
@@ -79,6 +112,8 @@ def plan(
     max_paths: int | None = 1000,
     max_plan_steps: int | None = None,
     check_plan: bool = True,
+    max_states: int = DEFAULT_MAX_STATES,
+    time_limit: float | None = DEFAULT_TIME_LIMIT,
 ) -> PlanResult:
     """Plan for an LTL task in a world.
 
@@ -119,31 +154,43 @@ def plan(
     Raises:
         ParseError: the task text does not parse.
         UnknownPropositionError: the task names a proposition the world lacks.
-        WorldError: the start is not a free cell.
-        InvalidArgumentError: an option has a bad value.
+        CellError: the start is not a free cell, or not three integers (a float such as
+            1.9999 is refused, never rounded).
+        InvalidArgumentError: the world is not a :class:`~apmdp.World`, the task is not
+            text, a Formula or an automaton, or an option has a bad value or type (slip
+            not a number in range, a bool for a count, a string for a flag, ...).
         PlanCheckError: a plan failed the independent check (a bug in apmdp).
     """
+    world = _check_world(world)
     if slip is None:
-        slip = float(world.slip)
+        slip = world.slip
     _validate(method, objective, level_rule, slip, max_paths, max_plan_steps)
-    if refine not in _REFINES:
-        raise InvalidArgumentError(f"refine is {refine!r}, expected one of {', '.join(_REFINES)}")
+    _choice("refine", refine, _REFINES)
+    landmarks = _flag("landmarks", landmarks)
+    check_plan = _flag("check_plan", check_plan)
     slip = float(slip)
+    if max_paths is not None:
+        max_paths = int(max_paths)
+    if max_plan_steps is not None:
+        max_plan_steps = int(max_plan_steps)
     stats = PlanStats(method=method, objective=objective)
     t_start = time.perf_counter()
     start_index, start_cell = _start_index(world, start)
     t0 = time.perf_counter()
     text = str(task) if not hasattr(task, "delta") else str(getattr(task, "formula", "<automaton>"))
     try:
-        data = prepare_task(world, task)
+        data = prepare_task(world, task, max_states=max_states, time_limit=time_limit)
         require = getattr(data.automaton, "require_supported", None)
         if require is not None:
             require()
-    except UnsupportedTaskError as exc:
+    except (UnsupportedTaskError, AutomatonTooLargeError) as exc:
         stats.add_time("translate", time.perf_counter() - t0)
         stats.note = str(exc)
         stats.seconds["total"] = time.perf_counter() - t_start
-        return PlanResult(PlanStatus.UNSUPPORTED, [start_cell], [], [], text, stats)
+        status = (
+            PlanStatus.UNSUPPORTED if isinstance(exc, UnsupportedTaskError) else PlanStatus.BUDGET
+        )
+        return PlanResult(status, [start_cell], [], [], text, stats)
     stats.add_time("translate", time.perf_counter() - t0)
     stats.sizes["automaton_states"] = int(data.delta.shape[0])
     stats.sizes["letters"] = int(data.delta.shape[1])

@@ -7,9 +7,15 @@ and the lasso evaluator of :mod:`apmdp.ltl`. The trace is the stutter word
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
+from apmdp.env.world import World
+from apmdp.errors import InvalidArgumentError
+from apmdp.limits import format_value
 from apmdp.ltl import holds, parse
 from apmdp.ltl.formula import Formula
 
@@ -36,6 +42,33 @@ class CheckReport:
         return self.ok
 
 
+def _arguments(world: object, plan: object) -> tuple[list[Any], list[Any]]:
+    """The plan's cells and actions as lists, or an error for arguments of the wrong type."""
+    if not isinstance(world, World):
+        raise InvalidArgumentError(
+            f"world is {format_value(world)}, expected an apmdp World to check the plan in"
+        )
+    cells, actions = getattr(plan, "cells", None), getattr(plan, "actions", None)
+    for name, value in (("cells", cells), ("actions", actions)):
+        if not isinstance(value, Iterable) or isinstance(value, (str, bytes)):
+            raise InvalidArgumentError(
+                f"plan is {format_value(plan)}, expected a PlanResult (or anything with "
+                f"cells and actions); its {name} are {format_value(value)}"
+            )
+    return list(cells), list(actions)  # type: ignore[arg-type]
+
+
+def _cell(c: object) -> tuple[int, int, int] | None:
+    """A plan's cell as integers, or ``None`` when it is not three integers (no rounding)."""
+    if not isinstance(c, Iterable) or isinstance(c, (str, bytes)):
+        return None
+    values = list(c)
+    ok = len(values) == 3 and all(
+        isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) for v in values
+    )
+    return (int(values[0]), int(values[1]), int(values[2])) if ok else None
+
+
 def replay(world: Any, plan: Any) -> str:
     """Replay a plan's moves with ``world.step``; the reason it fails, or ``""``.
 
@@ -45,9 +78,18 @@ def replay(world: Any, plan: Any) -> str:
 
     Returns:
         An empty string when every move leads to the plan's next cell.
+
+    Raises:
+        InvalidArgumentError: ``world`` is not a :class:`~apmdp.World`, or ``plan`` has no
+            ``cells`` and ``actions``.
     """
-    cells = [tuple(int(v) for v in c) for c in plan.cells]
-    actions = list(plan.actions)
+    raw_cells, actions = _arguments(world, plan)
+    cells: list[tuple[int, int, int]] = []
+    for i, raw in enumerate(raw_cells):
+        c = _cell(raw)
+        if c is None:
+            return f"cell {i} of the plan, {format_value(raw)}, is not three integers"
+        cells.append(c)
     if not cells:
         return "the plan has no cells (not even a start)"
     if len(cells) != len(actions) + 1:
@@ -72,13 +114,22 @@ def check(world: Any, plan: Any, formula: Formula | str) -> CheckReport:
 
     Returns:
         A :class:`CheckReport` (truthy when the plan is valid).
+
+    Raises:
+        InvalidArgumentError: ``world`` is not a :class:`~apmdp.World`, ``plan`` has no
+            ``cells`` and ``actions``, or ``formula`` is neither a Formula nor text.
+        ParseError: ``formula`` is text that does not parse.
     """
     if isinstance(formula, str):
         formula = parse(formula)
+    if not isinstance(formula, Formula):
+        raise InvalidArgumentError(
+            f"formula is {format_value(formula)}, expected an apmdp Formula or LTL text"
+        )
     reason = replay(world, plan)
     if reason:
         return CheckReport(False, False, False, reason)
-    cells = [tuple(int(v) for v in c) for c in plan.cells]
+    cells = [c for c in map(_cell, plan.cells) if c is not None]  # replay checked them
     labels = [frozenset(world.label(c)) for c in cells]
     ok = holds(formula, labels, [labels[-1]])
     reason = "" if ok else f"the formula {formula} does not hold on the plan's trace"

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from apmdp.errors import InvalidArgumentError
+from apmdp.limits import format_value
 from apmdp.ltl import Formula, PlanningAutomaton, parse, to_automaton
 
 __all__ = ["TaskData", "prepare_task"]
@@ -92,7 +93,7 @@ def prepare_task(world: Any, task: Any) -> TaskData:
     else:
         raise InvalidArgumentError(
             f"a task is LTL text, a Formula or a PlanningAutomaton, got {type(task).__name__} "
-            f"{task!r}"
+            f"{format_value(task)}"
         )
     return TaskData(
         formula=formula,
