@@ -42,9 +42,14 @@ def _capped(gib: float):
     return preexec
 
 
-def run_capped(args: list[str], *, gib: float = 2.0, cwd: Path | None = None):
-    """Run ``python args...`` with its address space capped at ``gib`` GiB."""
+def run_capped(args: list[str], *, gib: float = 3.0, cwd: Path | None = None):
+    """Run ``python args...`` with its address space capped at ``gib`` GiB.
+
+    One BLAS/OpenMP thread, so that thread buffers reserved at import (which grow with the
+    machine's cores) stay far below the cap.
+    """
     env = {k: v for k, v in os.environ.items() if k != limits.MEMORY_LIMIT_ENV}
+    env.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     return subprocess.run(
         [sys.executable, *args],
         capture_output=True,
@@ -56,7 +61,7 @@ def run_capped(args: list[str], *, gib: float = 2.0, cwd: Path | None = None):
     )
 
 
-def cli_capped(*argv: str, gib: float = 2.0, cwd: Path | None = None):
+def cli_capped(*argv: str, gib: float = 3.0, cwd: Path | None = None):
     return run_capped(["-m", "apmdp.cli", *argv], gib=gib, cwd=cwd)
 
 
