@@ -11,6 +11,7 @@ from __future__ import annotations
 __all__ = [
     "AlphabetError",
     "ApmdpError",
+    "AutomatonTimeLimitError",
     "AutomatonTooLargeError",
     "CellError",
     "CheckpointError",
@@ -75,7 +76,24 @@ class AlphabetError(ApmdpError, ValueError):
 
 
 class AutomatonTooLargeError(ApmdpError):
-    """An automaton translation passed its state limit."""
+    """An automaton translation passed its budget (``apmdp plan``: status ``budget``).
+
+    Attributes:
+        limit: which budget: ``"max_states"`` (residual states), ``"dnf_terms"`` (the
+            disjuncts of one residual) or ``"time_limit"`` (seconds, see
+            :class:`AutomatonTimeLimitError`).
+    """
+
+    def __init__(self, message: str, limit: str = "max_states") -> None:
+        super().__init__(message)
+        self.limit = limit
+
+
+class AutomatonTimeLimitError(AutomatonTooLargeError):
+    """An automaton translation (or other automaton work) passed its time limit."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(message, limit="time_limit")
 
 
 class WorldError(ApmdpError, ValueError):

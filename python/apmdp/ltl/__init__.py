@@ -10,7 +10,13 @@ Typical use::
 
 from __future__ import annotations
 
-from apmdp.ltl.automaton import DEFAULT_MAX_STATES, Guard, PlanningAutomaton, to_automaton
+from apmdp.ltl.automaton import (
+    DEFAULT_MAX_STATES,
+    DEFAULT_TIME_LIMIT,
+    Guard,
+    PlanningAutomaton,
+    to_automaton,
+)
 from apmdp.ltl.dot import to_dot
 from apmdp.ltl.equivalence import equivalent
 from apmdp.ltl.formula import (
@@ -41,6 +47,7 @@ from apmdp.ltl.recurrence import recurrence_reason
 
 __all__ = [
     "DEFAULT_MAX_STATES",
+    "DEFAULT_TIME_LIMIT",
     "FALSE",
     "TRUE",
     "And",

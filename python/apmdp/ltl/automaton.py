@@ -16,14 +16,26 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from apmdp.errors import AlphabetError, InvalidArgumentError, UnsupportedTaskError
+from apmdp.errors import (
+    AlphabetError,
+    AutomatonTimeLimitError,
+    InvalidArgumentError,
+    UnsupportedTaskError,
+)
 from apmdp.ltl.alphabet import Alphabet, normalise_alphabet
 from apmdp.ltl.boolmin import minimal_dnf
+from apmdp.ltl.budget import DEFAULT_TIME_LIMIT, Deadline, active_deadline, running
 from apmdp.ltl.dfa import can_reach, minimise, renumber, row_labels
-from apmdp.ltl.formula import Formula
+from apmdp.ltl.formula import Formula, describe
 from apmdp.ltl.translate import Monitor, translate
 
-__all__ = ["DEFAULT_MAX_STATES", "Guard", "PlanningAutomaton", "to_automaton"]
+__all__ = [
+    "DEFAULT_MAX_STATES",
+    "DEFAULT_TIME_LIMIT",
+    "Guard",
+    "PlanningAutomaton",
+    "to_automaton",
+]
 
 #: Default limit on the number of residual states of a translation.
 DEFAULT_MAX_STATES = 10_000
@@ -323,6 +335,7 @@ def to_automaton(
     alphabet: Sequence[Iterable[str]] | None = None,
     *,
     max_states: int = DEFAULT_MAX_STATES,
+    time_limit: float | None = DEFAULT_TIME_LIMIT,
     backend: str = "apmdp",
 ) -> PlanningAutomaton:
     """Translate a task into its planning automaton.
@@ -332,6 +345,11 @@ def to_automaton(
         alphabet: the letters (sets of true names; a world's distinct cell labels).
             Default: every subset of the formula's propositions.
         max_states: limit on the translation's residual states.
+        time_limit: seconds the translation and minimisation may take (``None``: no
+            limit); checked inside every long loop, so the call ends within a fraction of
+            a second after it. An earlier deadline of the caller (see
+            :func:`apmdp.ltl.budget.running`) applies too. Spot's own translation
+            (``backend="spot"``) cannot be interrupted; the limit applies around it.
         backend: ``"apmdp"`` (formula progression, the default) or ``"spot"`` (Spot's
             Python bindings through HOA, if importable).
 
@@ -341,23 +359,44 @@ def to_automaton(
     Raises:
         ParseError: if ``formula`` is text that does not parse.
         AlphabetError: on a malformed alphabet.
-        AutomatonTooLargeError: past ``max_states``.
-        InvalidArgumentError: on an unknown backend or a bad ``max_states``.
+        AutomatonTooLargeError: past ``max_states`` (``limit="max_states"``) or when a
+            residual is too large (``limit="dnf_terms"``).
+        AutomatonTimeLimitError: past ``time_limit`` (an AutomatonTooLargeError with
+            ``limit="time_limit"``).
+        InvalidArgumentError: on an unknown backend or a bad ``max_states``/``time_limit``.
         MissingDependencyError: for ``backend="spot"`` without Spot's Python bindings.
     """
     from apmdp.ltl.parser import parse
 
+    deadline = Deadline.after(time_limit)  # first, so that parsing counts too
     f = parse(formula) if isinstance(formula, str) else formula
     if not isinstance(f, Formula):
         raise InvalidArgumentError(f"to_automaton needs a Formula or LTL text, got {formula!r}")
-    if isinstance(max_states, bool) or not isinstance(max_states, int) or max_states < 1:
-        raise InvalidArgumentError(f"max_states must be a positive int, got {max_states!r}")
+    check_max_states(max_states)
     if backend not in BACKENDS:
         raise InvalidArgumentError(f"unknown backend {backend!r}; choose one of {list(BACKENDS)}")
     alpha = normalise_alphabet(alphabet, f.propositions)
-    if backend == "spot":
-        from apmdp.ltl.spot_backend import spot_automaton
+    with running(deadline):
+        active = active_deadline()
+        try:
+            if backend == "spot":
+                from apmdp.ltl.spot_backend import spot_automaton
 
-        return spot_automaton(f, alpha, max_states=max_states)
-    monitor = translate(f, alpha.projections, max_states=max_states)
-    return PlanningAutomaton(monitor, alpha, formula=f)
+                return spot_automaton(f, alpha, max_states=max_states)
+            monitor = translate(f, alpha.projections, max_states=max_states)
+            return PlanningAutomaton(monitor, alpha, formula=f)
+        except AutomatonTimeLimitError:
+            if active is None:  # pragma: no cover - only an active deadline raises it
+                raise
+            raise active.error(f"translating {describe(f)}") from None
+
+
+def check_max_states(max_states: object) -> int:
+    """Validate a state budget: a positive int.
+
+    Raises:
+        InvalidArgumentError: naming the value.
+    """
+    if isinstance(max_states, bool) or not isinstance(max_states, int) or max_states < 1:
+        raise InvalidArgumentError(f"max_states must be a positive int, got {max_states!r}")
+    return max_states

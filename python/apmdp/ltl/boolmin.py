@@ -3,9 +3,16 @@
 A guard is a set of letters of an alphabet; as a formula it must be true on those letters
 and false on the alphabet's other letters, while valuations that are no letter of the
 alphabet are don't-cares (two rooms are never true together, so ``red_room`` alone
-suffices). The result is a minimum sum of products: fewest cubes, then fewest literals,
-found exactly when the search is small (all prime implicants, then a minimum cover) and
-by a greedy cover of greedily expanded cubes otherwise.
+suffices). The result is a minimum sum of products: fewest cubes, then fewest literals.
+
+Exact while the search stays within a work budget: the prime implicants through an
+on-letter ``m`` are the minimal hitting sets of the sets of propositions on which ``m``
+differs from each off-letter (a cube through ``m`` excludes an off-letter iff it fixes a
+proposition where the two differ), found by Berge's incremental algorithm; then a
+minimum cover by an exact search over covers of increasing size. Past the budgets
+(:data:`_PRIME_BUDGET`, :data:`_COVER_BUDGET`) the result is still exact as a guard (true
+on every on-letter, false on every off-letter) but may not be minimum: greedily expanded
+cubes, greedily covered. The work depends on the number of letters, never on 2^n.
 """
 
 from __future__ import annotations
@@ -18,7 +25,9 @@ from apmdp.ltl.formula import FALSE, TRUE, And, Formula, Not, Or, prop
 
 __all__ = ["minimal_dnf"]
 
-_PRIME_BUDGET = 5_000
+#: Most set operations the prime search may spend (all on-letters together).
+_PRIME_BUDGET = 200_000
+#: Most candidate covers the exact cover search may try for one cover size.
 _COVER_BUDGET = 20_000
 
 _Cube = tuple[int, int]  # (care mask, values on the cared-for bits)
@@ -68,41 +77,52 @@ def minimal_dnf(
         care, value = cube
         return all((o & care) != value for o in off_codes)
 
-    primes = _all_primes(on_codes, full, valid)
+    primes = _all_primes(on_codes, off_codes, full)
     if primes is None:
         primes = sorted({_greedy_expand(c, full, valid) for c in on_codes})
     cover = _minimum_cover(primes, on_codes)
     return _to_formula(cover, props)
 
 
-def _all_primes(
-    on_codes: list[int], full: int, valid: Callable[[_Cube], bool]
-) -> list[_Cube] | None:
-    """Every prime implicant containing an on-letter, or None past the search budget."""
-    seen: set[_Cube] = set()
-    frontier = [(full, c) for c in on_codes]
-    seen.update(frontier)
-    primes = []
-    while frontier:
-        nxt = []
-        for care, value in frontier:
-            is_prime = True
-            bits = care
-            while bits:
-                bit = bits & -bits
-                bits ^= bit
-                up = (care & ~bit, value & ~bit)
-                if valid(up):
-                    is_prime = False
-                    if up not in seen:
-                        seen.add(up)
-                        nxt.append(up)
-            if is_prime:
-                primes.append((care, value))
-        if len(seen) > _PRIME_BUDGET:
-            return None
-        frontier = nxt
-    return sorted(set(primes))
+def _minimal_sets(sets: Collection[int]) -> list[int]:
+    """The inclusion-minimal bit sets of ``sets``, fewest bits first."""
+    kept: list[int] = []
+    for s in sorted(sets, key=lambda x: (x.bit_count(), x)):
+        if not any(k & s == k for k in kept):
+            kept.append(s)
+    return kept
+
+
+def _all_primes(on_codes: list[int], off_codes: list[int], full: int) -> list[_Cube] | None:
+    """Every prime implicant through an on-letter, or None past :data:`_PRIME_BUDGET`.
+
+    For an on-letter ``m``, a cube through ``m`` fixing the bits ``care`` (to ``m``'s
+    values) excludes off-letter ``o`` iff ``care`` meets ``m ^ o``: the primes through
+    ``m`` are the minimal hitting sets of the sets ``m ^ o``.
+    """
+    work = 0
+    primes: set[_Cube] = set()
+    for m in on_codes:
+        family = _minimal_sets({(m ^ o) & full for o in off_codes})
+        work += len(family) * len(family)
+        hitting = [0]
+        for d in family:
+            grown: set[int] = set()
+            for h in hitting:
+                if h & d:
+                    grown.add(h)
+                    continue
+                bits = d
+                while bits:
+                    bit = bits & -bits
+                    bits ^= bit
+                    grown.add(h | bit)
+            work += len(grown) * (len(hitting) + 1)
+            if work > _PRIME_BUDGET:
+                return None
+            hitting = _minimal_sets(grown)
+        primes.update((h, m & h) for h in hitting)
+    return sorted(primes)
 
 
 def _greedy_expand(code: int, full: int, valid: Callable[[_Cube], bool]) -> _Cube:
@@ -126,33 +146,45 @@ def _cost(cubes: Sequence[_Cube]) -> tuple[int, int]:
 
 
 def _minimum_cover(primes: list[_Cube], on_codes: list[int]) -> list[_Cube]:
-    covered_by = {c: frozenset(i for i, p in enumerate(primes) if _covers(p, c)) for c in on_codes}
+    """Fewest cubes, then fewest literals, covering every on-code (exact within budget)."""
+    # Bit i of a prime's mask: it covers on_codes[i].
+    masks = [sum(1 << i for i, c in enumerate(on_codes) if _covers(p, c)) for p in primes]
+    everything = (1 << len(on_codes)) - 1
     # Greedy cover first (an upper bound and the fallback).
-    remaining = set(on_codes)
+    remaining = everything
     greedy: list[_Cube] = []
     while remaining:
-        best = max(
-            primes,
-            key=lambda p: (sum(_covers(p, c) for c in remaining), -p[0].bit_count(), p),
+        j = max(
+            range(len(primes)),
+            key=lambda i: ((masks[i] & remaining).bit_count(), -primes[i][0].bit_count(), i),
         )
-        greedy.append(best)
-        remaining = {c for c in remaining if not _covers(best, c)}
+        greedy.append(primes[j])
+        remaining &= ~masks[j]
     best_cover = sorted(greedy)
-    # Exact search over covers with fewer cubes while it stays small.
-    essential = {next(iter(s)) for s in covered_by.values() if len(s) == 1}
-    base = [primes[i] for i in sorted(essential)]
-    rest_codes = [c for c in on_codes if not any(_covers(p, c) for p in base)]
-    candidates = [p for i, p in enumerate(primes) if i not in essential]
-    if not rest_codes:
+    # Essential primes (the only one covering some on-code), then an exact search over
+    # the rest with fewer cubes while it stays small.
+    essential = set()
+    for i in range(len(on_codes)):
+        having = [j for j, mk in enumerate(masks) if (mk >> i) & 1]
+        if len(having) == 1:
+            essential.add(having[0])
+    base = [primes[j] for j in sorted(essential)]
+    rest = everything
+    for j in essential:
+        rest &= ~masks[j]
+    if not rest:
         return sorted(base) if _cost(base) <= _cost(best_cover) else best_cover
+    candidates = [j for j in range(len(primes)) if j not in essential and masks[j] & rest]
     for k in range(1, len(best_cover) - len(base) + 1):
         if comb(len(candidates), k) > _COVER_BUDGET:
             break
-        found = [
-            list(extra)
-            for extra in combinations(candidates, k)
-            if all(any(_covers(p, c) for p in extra) for c in rest_codes)
-        ]
+        found: list[list[_Cube]] = []
+        for extra in combinations(candidates, k):
+            got = 0
+            for j in extra:
+                got |= masks[j]
+            if got & rest == rest:
+                found.append([primes[j] for j in extra])
         if found:
             cover = sorted(base + min(found, key=_cost))
             return cover if _cost(cover) <= _cost(best_cover) else best_cover

@@ -1,9 +1,15 @@
-"""Deterministic transition tables: minimisation, renumbering, reachability (numpy)."""
+"""Deterministic transition tables: minimisation, renumbering, reachability (numpy).
+
+Every loop checks the calling thread's active deadline (:func:`apmdp.ltl.budget.tick`)
+once per round, so a minimisation under a time budget stops soon after it.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+
+from apmdp.ltl.budget import tick
 
 __all__ = ["can_reach", "minimise", "renumber"]
 
@@ -24,6 +30,7 @@ def minimise(delta: npt.NDArray[np.integer], labels: npt.NDArray[np.integer]) ->
     cls = cls.ravel().astype(np.int64)
     k = int(cls.max()) + 1 if cls.size else 0
     while True:
+        tick()
         sig = np.column_stack([cls, cls[delta]])
         _, new = np.unique(sig, axis=0, return_inverse=True)
         new = new.ravel().astype(np.int64)
@@ -54,6 +61,7 @@ def renumber(
     new_id[start] = 0
     frontier = np.asarray([start], dtype=np.int64)
     while frontier.size:
+        tick()
         succ = delta[frontier].ravel()
         _, first = np.unique(succ, return_index=True)
         cand = succ[np.sort(first)]
@@ -82,6 +90,7 @@ def can_reach(
     reach = targets.copy()
     frontier = np.flatnonzero(reach)
     while frontier.size:
+        tick()
         preds = np.concatenate([src[starts[q] : starts[q + 1]] for q in frontier])
         preds = np.unique(preds)
         fresh = preds[~reach[preds]]

@@ -68,7 +68,6 @@ class Formula:
     __slots__ = (
         "_bool",
         "_digest",
-        "_hash",
         "_nnf",
         "_props",
         "_size",
@@ -81,7 +80,6 @@ class Formula:
     op: str
     args: tuple[Formula, ...]
     name: str | None
-    _hash: int
     _str: str | None
     _digest: bytes
     _props: frozenset[str] | None
@@ -102,7 +100,6 @@ class Formula:
             setter(node, "op", op)
             setter(node, "args", args)
             setter(node, "name", name)
-            setter(node, "_hash", hash((op, name, *(hash(a) for a in args))))
             setter(node, "_str", None)
             setter(node, "_props", None)
             setter(node, "_nnf", None)
@@ -120,11 +117,8 @@ class Formula:
     def __delattr__(self, key: str) -> None:
         raise AttributeError("Formula is immutable")
 
-    def __hash__(self) -> int:
-        return self._hash
-
-    def __eq__(self, other: object) -> bool:
-        return self is other
+    # Equality is identity and the hash is the object's (both inherited from ``object``,
+    # so both run at C speed): formulas are interned and never freed, see ``_make``.
 
     def __reduce__(self) -> tuple[Any, ...]:
         from apmdp.ltl.parser import parse
@@ -596,12 +590,14 @@ def _unicode(f: Formula) -> str:
         return quote_name(f.name)
     if op == OP_NOT or op in UNARY_TEMPORAL:
         sub = f.args[0]
+        if op == OP_NOT and sub.op == OP_EQUIV:
+            # Print the operands once (printing ``sub`` as well would double the work at
+            # every level of a chain ``a xor b xor c ...``).
+            x, y = (_wrap_uni(s, _PREC[OP_EQUIV]) for s in sub.args)
+            return f"{x} ⊕ {y}"
         inner = _unicode(sub)
         if _prec(sub) < _PREC_UNARY:
             inner = f"({inner})"
-        if op == OP_NOT and sub.op == OP_EQUIV:
-            x, y = (_wrap_uni(s, _PREC[OP_EQUIV]) for s in sub.args)
-            return f"{x} ⊕ {y}"
         return f"{_UNI[op]}{inner}" if op == OP_NOT else f"{_UNI[op]} {inner}"
     p = _PREC[op]
     return f" {_UNI[op]} ".join(

@@ -28,7 +28,7 @@ from apmdp.ltl.translate import Monitor
 if TYPE_CHECKING:
     from apmdp.ltl.automaton import PlanningAutomaton
 
-__all__ = ["MAX_HOA_CHARS", "MAX_HOA_STATES", "from_hoa", "to_hoa"]
+__all__ = ["MAX_HOA_CHARS", "MAX_HOA_NESTING", "MAX_HOA_STATES", "from_hoa", "to_hoa"]
 
 #: Largest accepted HOA text, in characters.
 MAX_HOA_CHARS = 20_000_000
@@ -38,6 +38,11 @@ MAX_HOA_STATES = 1_000_000
 MAX_IMPLICIT_AP = 16
 #: Most acceptance sets (plus their complements) the recurrence test enumerates.
 _MAX_LOOP_MARKS = 12
+#: Deepest nesting of parentheses in a label or acceptance condition (negations and
+#: ``&``/``|`` chains of any length are read without nesting).
+MAX_HOA_NESTING = 64
+#: Longest integer literal, in digits (every HOA integer is below 2^31: 10 digits).
+_MAX_INT_DIGITS = 10
 
 # ------------------------------------------------------------------------------ export
 
@@ -204,11 +209,17 @@ def _tokenize(text: str) -> list[_Tok]:
                     raise HOAError(f"HOA line {ln} col {col}: unterminated string", column=col)
                 toks.append(_Tok("string", "".join(out), ln, col))
                 i = j + 1
-            elif c.isdigit():
+            elif "0" <= c <= "9":
                 j = i
-                while j < n and text[j].isdigit():
+                while j < n and "0" <= text[j] <= "9":
                     j += 1
                 word = text[i:j]
+                if len(word) > _MAX_INT_DIGITS:
+                    raise HOAError(
+                        f"HOA line {ln} col {col}: integer of {len(word)} digits too large "
+                        "(HOA integers are below 2^31)",
+                        column=col,
+                    )
                 if len(word) > 1 and word[0] == "0":
                     raise HOAError(f"HOA line {ln} col {col}: bad integer {word!r}", column=col)
                 value = int(word)
@@ -218,13 +229,13 @@ def _tokenize(text: str) -> list[_Tok]:
                 i = j
             elif c == "@":
                 j = i + 1
-                while j < n and (text[j].isalnum() or text[j] in "_-"):
+                while j < n and text[j].isascii() and (text[j].isalnum() or text[j] in "_-"):
                     j += 1
                 if j == i + 1:
                     raise HOAError(f"HOA line {ln} col {col}: empty alias name", column=col)
                 toks.append(_Tok("alias", text[i:j], ln, col))
                 i = j
-            elif c.isalpha() or c == "_":
+            elif c.isascii() and (c.isalpha() or c == "_"):
                 j = i
                 while j < n and (text[j].isascii() and (text[j].isalnum() or text[j] in "_-")):
                     j += 1
@@ -244,8 +255,11 @@ def _tokenize(text: str) -> list[_Tok]:
 
 # ------------------------------------------------------------------------------ parser
 
-_Label = tuple[Any, ...]  # ("t",), ("f",), ("ap", i), ("!", x), ("&", x, y), ("|", x, y)
-_Acc = tuple[Any, ...]  # ("t",), ("f",), ("Inf"|"Fin", set, negated), ("&"|"|", x, y)
+# Labels: ("t",), ("f",), ("ap", i), ("!", x), ("&", x, y, ...), ("|", x, y, ...); aliases
+# share subtrees, so a label is a DAG (evaluated once per node, see _label_columns).
+_Label = tuple[Any, ...]
+# Acceptance: ("t",), ("f",), ("Inf"|"Fin", set, negated), ("&"|"|", x, y, ...).
+_Acc = tuple[Any, ...]
 
 
 class _Parser:
@@ -254,6 +268,7 @@ class _Parser:
         self.pos = 0
         self.aliases: dict[str, _Label] = {}
         self.n_ap = 0
+        self.depth = 0
 
     def peek(self) -> _Tok:
         return self.toks[self.pos]
@@ -274,28 +289,46 @@ class _Parser:
     def integer(self, what: str) -> int:
         return int(self.expect("int", what=what).value)
 
+    def at_punct(self, value: str) -> bool:
+        tok = self.peek()
+        return tok.kind == "punct" and tok.value == value
+
+    def open_paren(self, tok: _Tok, what: str) -> None:
+        """Enter one level of parentheses (``tok`` is the '('), refusing deep nesting."""
+        self.depth += 1
+        if self.depth > MAX_HOA_NESTING:
+            raise _err(tok, f"{what} nested deeper than {MAX_HOA_NESTING} parentheses")
+
     # label-expr ::= or;  or ::= and ('|' and)*;  and ::= unary ('&' unary)*
     def label_expr(self) -> _Label:
-        left = self.label_and()
-        while self.peek().kind == "punct" and self.peek().value == "|":
+        parts = [self.label_and()]
+        while self.at_punct("|"):
             self.next()
-            left = ("|", left, self.label_and())
-        return left
+            parts.append(self.label_and())
+        return parts[0] if len(parts) == 1 else ("|", *parts)
 
     def label_and(self) -> _Label:
-        left = self.label_unary()
-        while self.peek().kind == "punct" and self.peek().value == "&":
+        parts = [self.label_unary()]
+        while self.at_punct("&"):
             self.next()
-            left = ("&", left, self.label_unary())
-        return left
+            parts.append(self.label_unary())
+        return parts[0] if len(parts) == 1 else ("&", *parts)
 
     def label_unary(self) -> _Label:
+        negations = 0
+        while self.at_punct("!"):
+            self.next()
+            negations += 1
+        atom = self.label_atom()
+        return ("!", atom) if negations % 2 else atom
+
+    def label_atom(self) -> _Label:
         tok = self.next()
-        if tok.kind == "punct" and tok.value == "!":
-            return ("!", self.label_unary())
         if tok.kind == "punct" and tok.value == "(":
+            self.open_paren(tok, "a label")
             inner = self.label_expr()
             self.expect("punct", ")", "')'")
+            self.depth -= 1
             return inner
         if tok.kind == "ident" and tok.value in ("t", "f"):
             return (tok.value,)
@@ -310,31 +343,33 @@ class _Parser:
         raise _err(tok, f"expected a label expression, found {tok.show()}")
 
     def acc_or(self, m: int) -> _Acc:
-        left = self.acc_and(m)
-        while self.peek().kind == "punct" and self.peek().value == "|":
+        parts = [self.acc_and(m)]
+        while self.at_punct("|"):
             self.next()
-            left = ("|", left, self.acc_and(m))
-        return left
+            parts.append(self.acc_and(m))
+        return parts[0] if len(parts) == 1 else ("|", *parts)
 
     def acc_and(self, m: int) -> _Acc:
-        left = self.acc_atom(m)
-        while self.peek().kind == "punct" and self.peek().value == "&":
+        parts = [self.acc_atom(m)]
+        while self.at_punct("&"):
             self.next()
-            left = ("&", left, self.acc_atom(m))
-        return left
+            parts.append(self.acc_atom(m))
+        return parts[0] if len(parts) == 1 else ("&", *parts)
 
     def acc_atom(self, m: int) -> _Acc:
         tok = self.next()
         if tok.kind == "punct" and tok.value == "(":
+            self.open_paren(tok, "the acceptance condition")
             inner = self.acc_or(m)
             self.expect("punct", ")", "')'")
+            self.depth -= 1
             return inner
         if tok.kind == "ident" and tok.value in ("t", "f"):
             return (tok.value,)
         if tok.kind == "ident" and tok.value in ("Inf", "Fin"):
             self.expect("punct", "(", "'('")
             neg = False
-            if self.peek().kind == "punct" and self.peek().value == "!":
+            if self.at_punct("!"):
                 self.next()
                 neg = True
             set_tok = self.expect("int", what="an acceptance set number")
@@ -437,10 +472,12 @@ def _parse(text: str) -> _Hoa:
             letters = []
             while p.peek().kind == "string":
                 s = p.next()
-                try:
-                    letters.append(frozenset(int(x) for x in s.value.split()))
-                except ValueError as exc:
-                    raise _err(s, f"bad apmdp letter {s.value!r}") from exc
+                words = s.value.split()
+                if not all(
+                    w.isascii() and w.isdigit() and len(w) <= _MAX_INT_DIGITS for w in words
+                ):
+                    raise _err(s, f"bad apmdp letter {s.value[:40]!r}: AP numbers expected")
+                letters.append(frozenset(int(w) for w in words))
             if len(letters) != count_tok.value:
                 raise _err(count_tok, f"apmdp-letters: declares {count_tok.value} letters")
             hoa.letters = letters
@@ -527,22 +564,49 @@ def _parse(text: str) -> _Hoa:
     return hoa
 
 
-def _eval_label(label: _Label, bits: int) -> bool:
-    op = label[0]
-    if op == "t":
-        return True
-    if op == "f":
-        return False
-    if op == "ap":
-        return bool((bits >> label[1]) & 1)
-    if op == "!":
-        return not _eval_label(label[1], bits)
-    if op == "&":
-        return _eval_label(label[1], bits) and _eval_label(label[2], bits)
-    return _eval_label(label[1], bits) or _eval_label(label[2], bits)
+def _label_columns(label: _Label, ap_cols: list[int], full: int, memo: dict[int, int]) -> int:
+    """The columns (a bit mask over the alphabet's letters) on which ``label`` holds.
+
+    Iterative, and once per node of the label's DAG (``memo`` is keyed by node identity;
+    aliases share nodes, so a chain of aliases each using the previous one twice is not
+    expanded into an exponential tree).
+    """
+    stack: list[tuple[_Label, bool]] = [(label, False)]
+    while stack:
+        node, ready = stack.pop()
+        key = id(node)
+        if key in memo:
+            continue
+        op = node[0]
+        if op == "t":
+            memo[key] = full
+        elif op == "f":
+            memo[key] = 0
+        elif op == "ap":
+            memo[key] = ap_cols[node[1]]
+        elif not ready:
+            stack.append((node, True))
+            stack.extend((child, False) for child in node[1:] if id(child) not in memo)
+        elif op == "!":
+            memo[key] = full & ~memo[id(node[1])]
+        elif op == "&":
+            value = full
+            for child in node[1:]:
+                value &= memo[id(child)]
+            memo[key] = value
+        else:
+            value = 0
+            for child in node[1:]:
+                value |= memo[id(child)]
+            memo[key] = value
+    return memo[id(label)]
 
 
 def _accepts_cycle(acc: _Acc, cycle: Sequence[frozenset[int]]) -> bool:
+    """Whether a cycle with these marks satisfies the acceptance condition.
+
+    Recursive on the condition's nesting, which the parser bounds (MAX_HOA_NESTING).
+    """
     op = acc[0]
     if op == "t":
         return True
@@ -553,8 +617,8 @@ def _accepts_cycle(acc: _Acc, cycle: Sequence[frozenset[int]]) -> bool:
         seen = any((s not in m) if neg else (s in m) for m in cycle)
         return seen if op == "Inf" else not seen
     if op == "&":
-        return _accepts_cycle(acc[1], cycle) and _accepts_cycle(acc[2], cycle)
-    return _accepts_cycle(acc[1], cycle) or _accepts_cycle(acc[2], cycle)
+        return all(_accepts_cycle(x, cycle) for x in acc[1:])
+    return any(_accepts_cycle(x, cycle) for x in acc[1:])
 
 
 class _Table:
@@ -568,16 +632,21 @@ class _Table:
         self.succ = np.full((n + 1, cols), n, dtype=np.int64)
         self.marks: list[list[frozenset[int]]] = [[frozenset()] * cols for _ in range(n + 1)]
         names = hoa.aps
+        full = (1 << cols) - 1
+        ap_cols = [
+            sum(1 << j for j, bits in enumerate(codes) if bits >> i & 1) for i in range(len(names))
+        ]
+        memo: dict[int, int] = {}
         for q, (slabel, smarks, edges) in hoa.states.items():
+            masks = []
+            for elabel, _, _, _ in edges:
+                label = elabel if elabel is not None else slabel
+                masks.append(None if label is None else _label_columns(label, ap_cols, full, memo))
             for j, bits in enumerate(codes):
                 hit = None
-                for k, (elabel, dst, emarks, tok) in enumerate(edges):
-                    if elabel is None and slabel is None:
-                        ok = k == bits
-                    else:
-                        label = elabel if elabel is not None else slabel
-                        assert label is not None
-                        ok = _eval_label(label, bits)
+                for k, (_, dst, emarks, tok) in enumerate(edges):
+                    mask = masks[k]
+                    ok = k == bits if mask is None else bool(mask >> j & 1)
                     if not ok:
                         continue
                     cand = (dst, smarks | emarks)

@@ -168,6 +168,7 @@ class _Parser:
 
     def expression(self, min_prec: int) -> Formula:
         self.enter()
+        entered = 1
         left = self.unary()
         while True:
             kind, value, _ = self.peek()
@@ -177,6 +178,11 @@ class _Parser:
             prec, right_assoc = _BIN[value]
             if prec < min_prec:
                 break
+            if value not in ("&", "|") and not right_assoc:
+                # A left-associative chain that does not flatten (``a xor b xor c``)
+                # nests one level deeper at each operator, like a parenthesis.
+                self.enter()
+                entered += 1
             self.pos += 1
             right = self.expression(prec if right_assoc else prec + 1)
             if value == "&":
@@ -185,7 +191,7 @@ class _Parser:
                 left = Or(left, right)
             else:
                 left = _BIN_BUILD[value](left, right)
-        self.depth -= 1
+        self.depth -= entered
         return left
 
     def unary(self) -> Formula:

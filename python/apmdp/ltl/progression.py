@@ -119,10 +119,11 @@ def _rebuild_nnf(op: str, args: tuple[Formula, ...]) -> Formula:
 
 
 def progress(f: Formula, letter: Set[str], memo: dict[Formula, Formula] | None = None) -> Formula:
-    """Progress an NNF formula through one position labelled ``letter``.
+    """Progress a formula through one position labelled ``letter``.
 
     Args:
-        f: a formula in negation normal form (see :func:`nnf`).
+        f: a formula; one not in negation normal form is first put in it (:func:`nnf`,
+            cached, and the identity on NNF formulas).
         letter: the names true at the position.
         memo: a cache for this letter (shared across calls with the same letter).
 
@@ -131,7 +132,7 @@ def progress(f: Formula, letter: Set[str], memo: dict[Formula, Formula] | None =
     """
     if memo is None:
         memo = {}
-    return _progress(f, letter, memo)
+    return _progress(nnf(f), letter, memo)
 
 
 def _progress(f: Formula, letter: Set[str], memo: dict[Formula, Formula]) -> Formula:

@@ -13,6 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from apmdp.errors import AutomatonTooLargeError
+from apmdp.ltl.budget import Deadline, running, tick
 from apmdp.ltl.formula import Formula, describe, order_key
 from apmdp.ltl.progression import nnf
 
@@ -135,18 +136,33 @@ def _term_implies(s: _Term, t: _Term) -> bool:
     return all(a in s or any(implies(b, a) for b in s) for a in t)
 
 
-def _reduce_term(t: _Term) -> _Term:
-    """Drop atoms implied by another atom of the same conjunction."""
-    if len(t) < 2:
-        return t
+def _merge_terms(x: _Term, y: _Term) -> _Term:
+    """The reduced conjunction of two reduced conjunctions.
+
+    Only pairs of atoms from different sides are tested (each side is already reduced),
+    so conjoining one atom to a term of n atoms costs n implication tests, not n^2.
+    """
+    if x <= y:
+        return y
+    if y <= x:
+        return x
+    xs, ys = x - y, y - x
     drop = set()
-    for a in t:
-        for b in t:
-            if b is not a and b not in drop and implies(b, a):
-                if implies(a, b) and order_key(a) < order_key(b):
-                    continue  # equivalent atoms: keep the first in order
-                drop.add(a)
-                break
+    known = _IMPLIES.get
+    for mine, theirs in ((xs, ys), (ys, xs)):
+        for a in mine:
+            for b in theirs:
+                if b in drop:
+                    continue
+                r = known((b, a))
+                if r is None:
+                    r = implies(b, a)
+                if r:
+                    if implies(a, b) and order_key(a) < order_key(b):
+                        continue  # equivalent atoms: keep the first in order
+                    drop.add(a)
+                    break
+    t = x | y
     return t - drop if drop else t
 
 
@@ -168,6 +184,7 @@ def _absorb(terms: set[_Term]) -> _Dnf:
         return D_TRUE
     if len(terms) > _SUBSET_TERMS:
         return frozenset(terms)
+    tick()
     strong = len(terms) <= _IMPLIED_TERMS
     kept: list[_Term] = []
     for t in sorted(terms, key=lambda x: (len(x), sorted(map(order_key, x)))):
@@ -214,7 +231,8 @@ def d_and(a: _Dnf, b: _Dnf) -> _Dnf:
         return a
     if len(a) * len(b) > MAX_DNF_TERMS:
         raise _DnfTooLargeError
-    out = {_reduce_term(t) for t in (x | y for x in a for y in b) if _consistent(t)}
+    tick()
+    out = {t for t in (_merge_terms(x, y) for x in a for y in b) if _consistent(t)}
     return _absorb(out)
 
 
@@ -353,14 +371,32 @@ def _const(f: Formula, assign: _Assign, memo: dict[Formula, bool]) -> bool:
 def _successor(psi: _Dnf, assign: _Assign, memo: dict[Formula, _Dnf]) -> _Dnf:
     nxt = D_FALSE
     for t in psi:
-        pt = D_TRUE
+        # Atoms that progress to themselves (``F b`` while b is false, ``G a`` while a
+        # holds) form a subset of the reduced term t, so they need no implication tests:
+        # only the atoms that changed are conjoined one by one.
+        same: list[Formula] = []
+        changed: list[_Dnf] = []
         for x in t:
-            pt = d_and(pt, _prog(x, assign, memo))
-            if not pt:
+            px = _prog(x, assign, memo)
+            if not px:
                 break
-        nxt = d_or(nxt, pt)
-        if nxt == D_TRUE:
-            break
+            if len(px) == 1:
+                (only,) = px
+                if not only:
+                    continue  # progressed to true
+                if len(only) == 1 and x in only:
+                    same.append(x)
+                    continue
+            changed.append(px)
+        else:
+            pt = frozenset({frozenset(same)}) if same else D_TRUE
+            for px in changed:
+                pt = d_and(pt, px)
+                if not pt:
+                    break
+            nxt = d_or(nxt, pt)
+            if nxt == D_TRUE:
+                break
     return nxt
 
 
@@ -376,7 +412,11 @@ def dnf_formula(d: _Dnf) -> Formula:
 
 
 def translate(
-    formula: Formula, projections: tuple[frozenset[str], ...], *, max_states: int
+    formula: Formula,
+    projections: tuple[frozenset[str], ...],
+    *,
+    max_states: int,
+    deadline: Deadline | None = None,
 ) -> Monitor:
     """Build the monitor of ``formula`` over the given (projected, distinct) letters.
 
@@ -384,16 +424,26 @@ def translate(
     partial letter and splits the remaining letters on a proposition only when it reads
     one, so letters that agree on what the residual looks at share one evaluation.
 
+    Args:
+        formula: the task.
+        projections: the distinct letters, projected onto the formula's propositions.
+        max_states: the most residual states.
+        deadline: the time budget (checked at every partial letter and DNF product; the
+            calling thread's active deadline applies too, whichever is earlier).
+
     Raises:
         AutomatonTooLargeError: if more than ``max_states`` residuals are reachable, or a
             residual needs more than :data:`MAX_DNF_TERMS` disjuncts.
+        AutomatonTimeLimitError: past the deadline.
     """
     try:
-        return _translate(formula, projections, max_states)
+        with running(deadline):
+            return _translate(formula, projections, max_states)
     except _DnfTooLargeError:
         raise AutomatonTooLargeError(
             f"translating {describe(formula)} needs a residual with more than {MAX_DNF_TERMS} "
-            "disjuncts (nested <-> or xor?); simplify the task"
+            "disjuncts (nested <-> or xor?); simplify the task",
+            limit="dnf_terms",
         ) from None
 
 
@@ -416,6 +466,7 @@ def _translate(
             (everything, {}, {}, {})
         ]
         while work:
+            tick()
             cols, assign, pmemo, cmemo = work.pop()
             try:
                 nxt = _successor(psi, assign, pmemo)
@@ -436,8 +487,8 @@ def _translate(
                 if len(states) > max_states:
                     raise AutomatonTooLargeError(
                         f"translating {describe(formula)} passed max_states={max_states} "
-                        f"residual states (over {n_cols} letters); raise max_states or "
-                        "simplify the task"
+                        f"residual states (over {n_cols} letters); raise it with "
+                        "--max-states N (max_states= in Python) or simplify the task"
                     )
             for c in cols:
                 row[c] = k
@@ -447,4 +498,8 @@ def _translate(
         i += 1
     delta = np.asarray(rows, dtype=np.int64).reshape(len(states), n_cols)
     stay_arr = np.asarray(stays, dtype=bool).reshape(len(states), n_cols)
-    return Monitor(delta, stay_arr, 0, tuple(dnf_formula(d) for d in states))
+    residuals = []
+    for d in states:
+        tick()
+        residuals.append(dnf_formula(d))
+    return Monitor(delta, stay_arr, 0, tuple(residuals))

@@ -14,8 +14,8 @@ from apmdp.errors import (
     PlanCheckError,
     UnsupportedTaskError,
 )
-from apmdp.ltl import DEFAULT_MAX_STATES, DEFAULT_TIME_LIMIT
 from apmdp.limits import format_value
+from apmdp.ltl import DEFAULT_MAX_STATES, DEFAULT_TIME_LIMIT
 from apmdp.plan.apmdp import ApmdpPlan, plan_apmdp
 from apmdp.plan.check import check, replay
 from apmdp.plan.hierarchy import hierarchy_of
@@ -147,6 +147,10 @@ def plan(
         max_plan_steps: step cap of extracted plans; default: 100 with ``"paper"`` (the
             reference's), the number of states otherwise.
         check_plan: run :func:`apmdp.plan.check` on the plan (default).
+        max_states: the automaton translation's state budget (text and Formula tasks).
+        time_limit: the automaton translation's time budget in seconds (``None``: none).
+            Past either budget the result has status ``budget`` and its note says which
+            limit and how to raise it. The solves have their own sweep caps.
 
     Returns:
         The :class:`PlanResult`.

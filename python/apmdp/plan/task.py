@@ -15,7 +15,16 @@ import numpy as np
 
 from apmdp.errors import InvalidArgumentError
 from apmdp.limits import format_value
-from apmdp.ltl import Formula, PlanningAutomaton, parse, to_automaton
+from apmdp.ltl import (
+    DEFAULT_MAX_STATES,
+    DEFAULT_TIME_LIMIT,
+    Formula,
+    PlanningAutomaton,
+    parse,
+    to_automaton,
+)
+from apmdp.ltl.automaton import check_max_states
+from apmdp.ltl.budget import Deadline, running
 
 __all__ = ["TaskData", "prepare_task"]
 
@@ -54,7 +63,13 @@ class TaskData:
         return int(self.delta[self.q0 if q is None else q, self.letter_of_cell[cell]])
 
 
-def prepare_task(world: Any, task: Any) -> TaskData:
+def prepare_task(
+    world: Any,
+    task: Any,
+    *,
+    max_states: int = DEFAULT_MAX_STATES,
+    time_limit: float | None = DEFAULT_TIME_LIMIT,
+) -> TaskData:
     """Parse and translate ``task`` over ``world``'s letters.
 
     An automaton built over another alphabet (for instance every subset of its
@@ -63,6 +78,8 @@ def prepare_task(world: Any, task: Any) -> TaskData:
     Args:
         world: the world to plan in.
         task: LTL text, a :class:`~apmdp.ltl.Formula` or a planning automaton.
+        max_states: the translation's state budget (see :func:`apmdp.ltl.to_automaton`).
+        time_limit: the translation's time budget in seconds (parsing included), or None.
 
     Returns:
         The :class:`TaskData`.
@@ -70,8 +87,18 @@ def prepare_task(world: Any, task: Any) -> TaskData:
     Raises:
         ParseError: if the text does not parse.
         UnknownPropositionError: if the task names propositions the world lacks.
-        InvalidArgumentError: if ``task`` is none of the accepted kinds.
+        InvalidArgumentError: if ``task`` is none of the accepted kinds, or a budget is
+            malformed.
+        AutomatonTooLargeError: past ``max_states`` or ``time_limit``
+            (:class:`~apmdp.errors.AutomatonTimeLimitError`).
     """
+    check_max_states(max_states)
+    deadline = Deadline.after(time_limit)
+    with running(deadline):
+        return _prepare_task(world, task, max_states, deadline)
+
+
+def _prepare_task(world: Any, task: Any, max_states: int, deadline: Deadline | None) -> TaskData:
     if isinstance(task, str):
         task = parse(task)
     formula: Formula | None
@@ -80,7 +107,8 @@ def prepare_task(world: Any, task: Any) -> TaskData:
         props = sorted(formula.propositions)
         world.check_propositions(props)
         letters, letter_of_cell = world.letters(props)
-        automaton = to_automaton(formula, letters)
+        remaining = None if deadline is None else max(0.0, deadline.remaining())
+        automaton = to_automaton(formula, letters, max_states=max_states, time_limit=remaining)
         delta = np.asarray(automaton.delta)
     elif isinstance(task, PlanningAutomaton):
         automaton = task
