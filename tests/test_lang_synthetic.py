@@ -149,3 +149,49 @@ def test_few_propositions() -> None:
 def test_first_grammar_still_generates_formulas() -> None:
     pairs = generate(50, seed=2)
     assert len(pairs) == 50 and all(" ( " in p.formula for p in pairs)
+
+
+def test_every_phrase_names_its_places() -> None:
+    """Each template mentions the places of its role (a slot left out drops a place)."""
+    from apmdp.lang import phrases as ph
+
+    needs: dict[str, tuple[tuple[str, ...], ...]] = {
+        "SETTLE_IMP": (("{X}",),),
+        "SETTLE_NP": (("{X}",),),
+        "ANY_IMP": (("{L}", "{L2}"),),
+        "ANY_GER": (("{L}", "{L2}"),),
+        "ANY_PERF": (("{L}", "{L2}"),),
+        "ANY_NP": (("{L}", "{L2}"),),
+        "HOLD_MID": (("{X}",), ("{H}", "{hv}")),
+        "HOLD_END": (("{X}",), ("{H}", "{hv}")),
+        "HOLD_VERB": (("{H}",),),
+        "SHUN_MID": (("{X}",), ("{Sa}", "{So}", "{sv}")),
+        "SHUN_END": (("{X}",), ("{Sa}", "{So}", "{sv}")),
+        "SHUN_VERB": (("{Sa}", "{So}"),),
+        "PAIR_AFTER": (("{UI}", "{UG}", "{UP}", "{UN}"), ("{VI}", "{VG}", "{VN}", "{VB}")),
+        "PAIR_AFTER_NP": (("{UN}",), ("{VI}", "{VN}")),
+        "PAIR_BEFORE": (("{UI}", "{UN}"), ("{VI}", "{VG}", "{VN}", "{VB}")),
+        "PAIR_FIRST": (("{UI}", "{UN}", "{UP}", "{UG}"), ("{VI}",)),
+        "PAIR_VIA": (("{UI}", "{UN}"), ("{VN}",)),
+        "PAIR_VIA_END": (("{UN}", "{UG}"), ("{VN}",)),
+        "LIST_T": (("{Q}",),),
+        "NEVER_IMP": (("{Na}", "{No}"),),
+        "NEVER_GER": (("{Na}", "{No}"),),
+        "NEVER_PRE": (("{Na}", "{No}"),),
+        "NEVER_MID": (("{Na}", "{No}"),),
+        "ALWAYS_IMP": (("{V}",),),
+        "ALWAYS_GER": (("{V}",),),
+        "ALWAYS_PRE": (("{V}",),),
+        "ALWAYS_MID": (("{V}",),),
+        "FROM_PRE": (("{F}",),),
+        "FROM_POST": (("{F}",),),
+        "FROM_FUSED": (("{F}",), ("{X}",)),
+    }
+    for name, groups in needs.items():
+        for template in getattr(ph, name):
+            for group in groups:
+                assert any(slot in template for slot in group), (name, template, group)
+    for key, entries in ph.WORDS.items():
+        for entry in entries:
+            # word lists hold no place slots (except the revisit form "go to {Xb} again")
+            assert "{X" not in entry or entry == "go to {Xb} again", (key, entry)

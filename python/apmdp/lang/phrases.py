@@ -158,6 +158,7 @@ SLOTS: dict[str, tuple[str, ...]] = {
         "going to",
     ),
     "enter": (
+        "pass by",
         "enter",
         "go to",
         "go into",
@@ -279,6 +280,12 @@ SLOTS: dict[str, tuple[str, ...]] = {
     "always": ("always", "", "", "", "at all times", "the whole time", "constantly"),
     "first": ("first", "", "first", "beforehand", "before that", "on the way"),
     "lead": (
+        "robot, please",
+        "drone, please",
+        "hey, please",
+        "ok so",
+        "so,",
+        "alright robot,",
         "",
         "",
         "",
@@ -513,6 +520,7 @@ WORDS: dict[str, tuple[str, ...]] = {
         "go straight to",
         "navigate your way to",
         "travel over to",
+        "return to",
     ),
     "go_first": (
         "take me to",
@@ -531,6 +539,15 @@ WORDS: dict[str, tuple[str, ...]] = {
         "start with",
         "your first stop is",
         "first stop :",
+    ),
+    "go_last": (
+        "end at",
+        "finish at",
+        "end up at",
+        "finish up at",
+        "wrap up at",
+        "end the trip at",
+        "make your last stop",
     ),
     "go_terse": ("go", "go", "goto", "to", "go to", "move to", "fly to", "head to"),
     "going": (
@@ -709,6 +726,7 @@ WORDS: dict[str, tuple[str, ...]] = {
         "cutting through",
         "moving through",
         "traveling through",
+        "passing by",
     ),
     "avoid": (
         "avoid",
@@ -737,6 +755,9 @@ WORDS: dict[str, tuple[str, ...]] = {
         "keeping clear of",
     ),
     "not_enter": (
+        "make sure not to {enter}",
+        "try not to {enter}",
+        "be careful not to {enter}",
         "don't {enter}",
         "do not {enter}",
         "never {enter}",
@@ -878,6 +899,9 @@ WORDS: dict[str, tuple[str, ...]] = {
         ", in the order listed",
     ),
     "any_order": (
+        ", in whatever order is fastest",
+        "in whichever order is quickest",
+        ", whatever order works best",
         "in any order",
         "in any order",
         "in any order",
@@ -925,6 +949,10 @@ WORDS: dict[str, tuple[str, ...]] = {
     ),
     # the stay of settle
     "stay_there": (
+        "remain there forever",
+        "stay there for the rest of the task",
+        "stay there and wait",
+        "stay inside",
         "stay there",
         "stay there",
         "stay there",
@@ -996,6 +1024,12 @@ WORDS: dict[str, tuple[str, ...]] = {
     ),
     "lead_clause": ("please,", "robot,", "ok,", "okay,", "hey,", "task:", "alright,", "drone,"),
     "end": (
+        " right now",
+        " immediately",
+        ", if possible",
+        " for me",
+        ", thanks in advance",
+        ". cheers",
         ".",
         ".",
         ".",
@@ -1022,6 +1056,12 @@ WORDS: dict[str, tuple[str, ...]] = {
 # -- one step --------------------------------------------------------------------------
 #: Settle, imperative: ``{X}`` the places, ``{go}`` the verb.
 SETTLE_IMP: tuple[str, ...] = (
+    "go and stay in {X}",
+    "go stay in {X}",
+    "{go} {X} and stay in it",
+    "stay in {X} once you get there",
+    "{go} {X} and stay there till the end",
+    "{go} {X}; that's where you stay",
     "{go} {X} and {stay_there}",
     "{go} {X} and {stay_there}",
     "{go} {X} and {stay_there}",
@@ -1162,6 +1202,9 @@ HOLD_END: tuple[str, ...] = (
 )
 #: Hold verbs over ``{H}`` (``{P}`` the preposition that fits it).
 HOLD_VERB: tuple[str, ...] = (
+    "you must stay {P} {H}",
+    "you have to stay {P} {H}",
+    "keep yourself {P} {H}",
     "stay {P} {H}",
     "stay {P} {H}",
     "stay {P} {H}",
@@ -1205,6 +1248,8 @@ SHUN_MID: tuple[str, ...] = (
 )
 #: Shun, ``{X}`` at the end (a settle tail may follow). ``{sv}`` is the shun verb.
 SHUN_END: tuple[str, ...] = (
+    "{So} {be} forbidden until you {reach} {X}",
+    "stay clear of {Sa} until after {X}",
     "{sv} until you {reach} {X}",
     "{sv} until you {reach} {X}",
     "{sv} until you {reach} {X}",
@@ -1269,6 +1314,8 @@ PAIR_AFTER: tuple[str, ...] = (
 )
 #: After, with the earlier part as a noun phrase (go steps only).
 PAIR_AFTER_NP: tuple[str, ...] = (
+    "{VN} after {UN}",
+    "{VN}, but after {UN}",
     "once at {UN}, {VI}",
     "once you {reach} {UN}, {VI}",
     "when you {reach} {UN}, {VI}",
@@ -1284,6 +1331,11 @@ PAIR_AFTER_NP: tuple[str, ...] = (
 )
 #: The earlier step "before" the later one.
 PAIR_BEFORE: tuple[str, ...] = (
+    "{UN} before {VN}",
+    "{UN} first, then {VN}",
+    "{UI} before {VN}",
+    "{UI} before you go to {VN}",
+    "{UI} first and {VN} after that",
     "make sure you {UI} before {VG}",
     "be sure to {UI} before you {VB}",
     "{UI}, and only then {VI}",
@@ -1302,6 +1354,8 @@ PAIR_BEFORE: tuple[str, ...] = (
 )
 #: The later step named first, "but first" the earlier one.
 PAIR_FIRST: tuple[str, ...] = (
+    "{VI}, having first {UP}",
+    "{VI}, after first {UG}",
     "{VI}, but first {UI}",
     "{VI}, but first {UI}",
     "{VI}, but before that {UI}",
@@ -1504,6 +1558,10 @@ NEVER_MID: tuple[str, ...] = (
 
 #: An invariant as a clause of its own.
 ALWAYS_IMP: tuple[str, ...] = (
+    "you can only use {V}",
+    "don't go to any {other} other than {V}",
+    "stay {P} {V}, don't change {other}s",
+    "{V} only",
     "don't go off {V}",
     "use only {V}",
     "only travel {P} {V}",
@@ -1541,6 +1599,12 @@ ALWAYS_IMP: tuple[str, ...] = (
 )
 #: An invariant attached after the steps.
 ALWAYS_GER: tuple[str, ...] = (
+    ", only {P} {V}",
+    " {P} {V} only",
+    ", remaining {P} {V}",
+    " without going to any {other} other than {V}",
+    ", never leaving {V} for another {other}",
+    " and don't go to any {other} but {V}",
     ", never going off {V}",
     " and only use {V}",
     ", but only travel {P} {V}",
@@ -1625,6 +1689,9 @@ ALWAYS_MID: tuple[str, ...] = (
 
 #: An origin stated before the steps.
 FROM_PRE: tuple[str, ...] = (
+    "i'm {P} {F} right now.",
+    "starting point: {F}.",
+    "from your spot {P} {F},",
     "starting {P} {F},",
     "starting {P} {F},",
     "starting from {F},",
@@ -1650,6 +1717,8 @@ FROM_PRE: tuple[str, ...] = (
 )
 #: An origin stated after the steps.
 FROM_POST: tuple[str, ...] = (
+    ", coming from {F}",
+    " - you're {P} {F} now",
     ", starting from {F}",
     ", starting from {F}",
     ", starting {P} {F}",

@@ -25,7 +25,7 @@ from __future__ import annotations
 import itertools
 import re
 from bisect import bisect_right
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -142,7 +142,7 @@ class _Rand:
 
     def __init__(self, gen: np.random.Generator) -> None:
         self._gen = gen
-        self._pop = [].pop
+        self._pop: Callable[[], float] = [].pop
 
     def u(self) -> float:
         try:
@@ -403,7 +403,8 @@ class _Sampler:
     def __init__(self, r: _Rand, world: _World) -> None:
         self.r = r
         self.floors = [n for n in world.names if world.kind[n] == "floor"]
-        self.others = [n for n in world.names if world.kind[n] != "floor"]
+        self.marks = [n for n in world.names if world.kind[n] == "landmark"]
+        self.rooms = [n for n in world.names if world.kind[n] in ("room", "other")]
         self.n_props = len(world.names)
 
     def sample(self) -> tuple[list[_Unit], list[_Glob]]:
@@ -423,7 +424,7 @@ class _Sampler:
                 globs.append(_Glob("never", atoms))
         if budget >= 2 and r.chance(0.25):
             m = 2 if budget >= 3 and r.chance(0.1) else 1
-            globs.append(_Glob("always", self._new("floor" if r.chance(0.85) else "", m)))
+            globs.append(_Glob("always", self._new("floor" if r.chance(0.85) else "room", m)))
             budget -= m
         if budget >= 2 and r.chance(0.1):
             globs.append(_Glob("from", self._new("other" if r.chance(0.9) else "", 1)))
@@ -442,25 +443,34 @@ class _Sampler:
         return self._new("other" if self.r.chance(0.8) else "", m)
 
     def _assign(self) -> None:
-        r = self.r
-        floors, others = list(self.floors), list(self.others)
-        names: list[str] = [""] * len(self.prefs)
+        """Name the place slots: distinct propositions, of the preferred kind if any is left.
+
+        Preferences: ``floor`` (an invariant, a place held), ``room`` (not a landmark),
+        ``other`` (not a floor: goals, places avoided) or none.
+        """
+        floors, rooms, marks = list(self.floors), list(self.rooms), list(self.marks)
+        tiers = {
+            "floor": ((floors,), (rooms, marks)),
+            "room": ((rooms,), (floors, marks)),
+            "other": ((rooms, marks), (floors,)),
+            "": ((floors, rooms, marks),),
+        }
         prefs = self.prefs
+        names: list[str] = [""] * len(prefs)
         order = [i for i, p in enumerate(prefs) if p] + [i for i, p in enumerate(prefs) if not p]
         for i in order:
-            pref = self.prefs[i]
-            if pref == "floor" and floors:
-                pool = floors
-            elif (pref == "other" and others) or not floors:
-                pool = others
-            elif not others:
-                pool = floors
-            else:
-                pool = floors if r.below(len(floors) + len(others)) < len(floors) else others
-            j = r.below(len(pool))
-            names[i] = pool[j]
-            pool[j] = pool[-1]
-            pool.pop()
+            for pools in tiers[prefs[i]]:
+                total = sum(len(pool) for pool in pools)
+                if total:
+                    break
+            j = self.r.below(total)
+            for pool in pools:
+                if j < len(pool):
+                    names[i] = pool[j]
+                    pool[j] = pool[-1]
+                    pool.pop()
+                    break
+                j -= len(pool)
         self.names = names
 
     # -- steps -------------------------------------------------------------------------
@@ -518,8 +528,12 @@ class _Sampler:
         return _Unit("any", members=members)
 
     def _until(self, kind: str, h: int, n: int) -> _Unit:
-        pref = "floor" if kind == "hold" and self.r.chance(0.6) else "other"
-        held = self._new(pref if self.r.chance(0.9) else "", h)
+        x = self.r.u()
+        if kind == "hold":
+            pref = "floor" if x < 0.6 else "room" if x < 0.9 else ""
+        else:
+            pref = "other" if x < 0.9 else ""
+        held = self._new(pref, h)
         return _Unit(kind, held, nxt=_Unit("go", self._goal(n)))
 
     def _exact(self, c: int, prev: str) -> _Unit:
@@ -681,7 +695,7 @@ class _Realiser:
             return f"{ps[0]} or {ps[1]}"
         head = ", ".join(ps[:-1])
         x = r.u()
-        if x < either * 0.5:
+        if x < either * 0.55:
             return f"either {head} or {ps[-1]}"
         if x < either:
             return f"{r.pick(('one of', 'any of'))} {head} or {ps[-1]}"
@@ -729,20 +743,26 @@ class _Realiser:
     # -- one step ----------------------------------------------------------------------
     def _x(self, u: _Unit) -> str:
         """The places of a go/settle step, with "whichever is closer" now and then."""
+        r = self.r
+        if len(u.atoms) == 2 and r.chance(0.05):
+            a, b = (self.place(x) for x in u.atoms)
+            return f"whichever of {a} and {b} is {r.pick(('closer', 'nearest', 'easier'))}"
         text = self.alts(u.atoms)
         if len(u.atoms) > 1 and self.r.chance(0.15):
             text += _fill(self.r, "{choice_tail}", {})
         return text
 
-    def _go_verb(self, first: bool, more: bool) -> str:
+    def _go_verb(self, first: bool, more: bool, last: bool = False) -> str:
         r = self.r
         if self.terse and r.chance(0.5):
             return r.pick(ph.WORDS["go_terse"])
+        if last and r.chance(0.12):
+            return r.pick(ph.WORDS["go_last"])
         if first and r.chance(0.12):
             return r.pick(ph.WORDS["go_start" if more and r.chance(0.4) else "go_first"])
         return _fill(r, "{go}", {})
 
-    def imp(self, u: _Unit, *, first: bool = False, more: bool = False) -> str:
+    def imp(self, u: _Unit, *, first: bool = False, more: bool = False, last: bool = False) -> str:
         """A step as an imperative clause."""
         r = self.r
         if u.kind == "go":
@@ -750,7 +770,7 @@ class _Realiser:
                 x = self.place(u.atoms[0])
                 t = r.pick(ph.WORDS["back"])
                 return _fill(r, t, {"Xb": x}) if "{Xb}" in t else f"{t} {x}"
-            return f"{self._go_verb(first, more)} {self._x(u)}"
+            return f"{self._go_verb(first, more, last and not first)} {self._x(u)}"
         if u.kind == "settle":
             return _fill(r, r.pick(ph.SETTLE_IMP), {"X": self._x(u)})
         if u.kind == "any":
@@ -795,7 +815,7 @@ class _Realiser:
         return _fill(self.r, "{reach}", {}) + " " + self._x(u)
 
     def _any_args(self, u: _Unit) -> dict[str, str]:
-        parts = [self.alts(m, either=0.7) for m in u.members]
+        parts = [self.alts(m, either=1.0) for m in u.members]
         flat = all(len(m) == 1 for m in u.members)
         args = {"L": self.conj(parts, atoms=[m[0] for m in u.members] if flat else None)}
         if flat and len(parts) == 2:
@@ -858,7 +878,8 @@ class _Realiser:
             if not first and u.kind in ("go", "settle", "any") and r.chance(0.35):
                 segs.append(_Seg(self.np(u), 1, verb=False, np=True, go=go))
             else:
-                segs.append(_Seg(self.imp(u, first=first, more=n > 1), 1, go=go))
+                text = self.imp(u, first=first, more=n > 1, last=i == n - 1)
+                segs.append(_Seg(text, 1, go=go))
             i += 1
         return segs
 
@@ -887,16 +908,19 @@ class _Realiser:
                 q += items[-1]
             elif x < 0.85 and len(items) == 2:
                 q = f"{items[0]}, followed by {items[1]}"
-            elif x < 0.92:
+            elif x < 0.84:
                 q = " -> ".join(items)
+            elif x < 0.88:
+                q = " followed by ".join(items)
+            elif x < 0.94:
+                q = items[0] + " first, then " + r.pick((", then ", " and then ")).join(items[1:])
             else:
                 q = ", ".join(items[:-1]) + r.pick((", and finally ", " and finally "))
                 q += items[-1]
             if settle:
                 tail = _fill(r, r.pick(ph.SETTLE_TAIL), {})
-        template = r.pick(ph.LIST_T)
-        if not first and template.startswith(("i want", "take me")):
-            template = "{go} {Q}"
+        # later in a sentence, only the lists that continue it ("... then visit A, B and C")
+        template = r.pick(ph.LIST_T if first else ph.LIST_T[:6])
         text = _fill(r, template, {"Q": q + tail})
         return _Seg(text, len(units), verb=not template.startswith(("{Q}", "the", "your")))
 
@@ -944,6 +968,9 @@ class _Realiser:
             return _Seg(text, len(early) + 1, verb=not t.startswith("through"))
         table = (ph.PAIR_AFTER, ph.PAIR_AFTER_NP, ph.PAIR_BEFORE, ph.PAIR_FIRST)[kind]
         t = _choose(r, table, args)
+        if settle and kind == 0 and t.startswith("{VI}"):
+            # "go to B and stay there after A" would read as staying after A
+            t = r.pick(_AFTER_U_FIRST)
         last_slot = _parts(t)[-2] if len(_parts(t)) > 1 else ""
         closed = last_slot.startswith("U") and not _parts(t)[-1].strip(" ,.")
         verb = t.startswith(("{UI}", "{VI}"))
@@ -958,12 +985,21 @@ class _Realiser:
                 no = "any of " + no
             return {"Na": na, "No": no, "be": "is" if len(g.atoms) == 1 else "are"}
         if g.kind == "always":
-            return {"V": self.alts(g.atoms, either=0.3), "P": self.prep(g.atoms[0])}
+            kind = self.w.kind[g.atoms[0]]
+            other = "floor" if kind == "floor" else "room" if kind == "room" else "place"
+            if len(g.atoms) > 1:
+                other = "place"
+            return {"V": self.alts(g.atoms, either=0.3), "P": self.prep(g.atoms[0]), "other": other}
         return {"F": self.place(g.atoms[0]), "P": self.prep(g.atoms[0], _FROM_PREP)}
 
     def glob(self, g: _Glob, where: str) -> str:
-        """A constraint or origin as a phrase before ("pre"), between or after the steps."""
-        return _fill(self.r, self.r.pick(_GLOBAL_T[g.kind, where]), self._glob_args(g))
+        """A constraint or origin as a phrase before ("pre"), between or after the steps.
+
+        ``"pre:sentence"`` is a phrase before the steps that is a sentence of its own, for
+        a constraint followed by another one ("avoid A. while staying on B, go to C").
+        """
+        table = _PRE_SENTENCES[g.kind] if where == "pre:sentence" else _GLOBAL_T[g.kind, where]
+        return _fill(self.r, self.r.pick(table), self._glob_args(g))
 
     # -- the whole command -------------------------------------------------------------
     def command(self, units: list[_Unit], globs: list[_Glob]) -> tuple[str, str]:
@@ -1004,7 +1040,9 @@ class _Realiser:
         if len(pre) > 1 and r.chance(0.5):
             pre.reverse()
         # the text
-        pieces = [self.glob(g, "pre") for g in pre]
+        pieces = [
+            self.glob(g, "pre" if k == len(pre) - 1 else "pre:sentence") for k, g in enumerate(pre)
+        ]
         for g in pre:
             g.pos = 0
         if fused is not None:
@@ -1020,13 +1058,13 @@ class _Realiser:
         body = segs[0].text
         if len(segs) > 1 and not pre and r.chance(0.2 if segs[0].verb else 0.1):
             body = _fill(r, "{first}", {}) + " " + body
-        for t in range(1, len(segs)):
-            prev, seg = segs[t - 1], segs[t]
+        for si in range(1, len(segs)):
+            prev, seg = segs[si - 1], segs[si]
             gap = ""
-            for g in mid.get(t, []):
-                g.pos = bounds[t]
+            for g in mid.get(si, []):
+                g.pos = bounds[si]
                 gap += self.glob(g, "mid")
-            last = t == len(segs) - 1 and len(segs) > 1
+            last = si == len(segs) - 1 and len(segs) > 1
             if prev.closed:
                 conn = r.pick(_BREAKS_NP if seg.np else _BREAKS)
             elif seg.np:
@@ -1124,6 +1162,11 @@ _GLOBAL_T = {
     ("from", "pre"): ph.FROM_PRE,
     ("from", "post"): ph.FROM_POST,
 }
+_PRE_SENTENCES = {
+    kind: tuple(t for t in _GLOBAL_T[kind, "pre"] if t.endswith((".", ";")))
+    for kind in ("never", "always", "from")
+}
+_AFTER_U_FIRST = tuple(t for t in ph.PAIR_AFTER if not t.startswith("{VI}"))
 _VIA_TO_END = tuple(t for t in ph.PAIR_VIA_END if t.endswith("{VN}"))
 
 
@@ -1136,9 +1179,13 @@ def _old_shape(r: _Rand, world: _World, real: _Realiser) -> tuple[str, str]:
     t = ("reach", "sequence", "until", "avoid", "stay")[r.weighted((0.5, 1, 1, 1, 1))]
     names = world.names
     a = names[r.below(len(names))]
-    b = a
-    while b == a:
-        b = names[r.below(len(names))]
+    floors = [n for n in names if world.kind[n] == "floor" and n != a]
+    if t == "stay" and floors and r.chance(0.8):
+        b = floors[r.below(len(floors))]  # an invariant is usually a floor
+    else:
+        b = a
+        while b == a:
+            b = names[r.below(len(names))]
     phrase = r.pick(PHRASES[t])
     text = _fill(r, phrase, {"a": real.place(a), "b": real.place(b)}, SLOTS)
     b_first = "{b}" in phrase and phrase.index("{b}") < phrase.index("{a}")
