@@ -27,7 +27,7 @@ from typing import Any
 
 from apmdp._fileio import atomic_write_text
 from apmdp.lang import DEFAULT_MODEL, load_model
-from apmdp.lang.corpus import Pair, read_corpus
+from apmdp.lang.corpus import Pair, read_corpus, read_tagged_pairs
 from apmdp.lang.evaluate import (
     EvalResult,
     SemanticJudge,
@@ -56,6 +56,7 @@ class Job:
     folds: int = 5
     max_folds: int | None = None  # run only the first folds (stated in the report)
     note: str = ""
+    data: str = "corpus"  # corpus | dev (both hand-written sets) | dev-a | dev-b
 
 
 JOBS = {
@@ -102,8 +103,94 @@ JOBS = {
             "scores higher, because identical commands carry different gold formulas.",
         ),
         Job("oracle-ceiling-original", "oracle", "intent", "none", augmented=False),
+        Job(
+            "default-dev",
+            "default",
+            "intent",
+            "none",
+            data="dev",
+            note="default-dev: the shipped model on both hand-written compositional sets "
+            "(benches/data, 360 commands written apart from the grammar).",
+        ),
+        Job("default-dev-a", "default", "intent", "none", data="dev-a"),
+        Job("default-dev-b", "default", "intent", "none", data="dev-b"),
+        Job(
+            "approach-sketch-dev",
+            "synthetic:sketch",
+            "intent",
+            "none",
+            data="dev",
+            note="approach-*: the two approaches compared, each trained on the same synthetic "
+            "pairs with the same seed: sketch (lifted command -> task sketch, composed into "
+            "LTL by rule; the shipped recipe) and ltl-coverage (lifted command -> LTL tokens, "
+            "decoding that must use every placeholder).",
+        ),
+        Job("approach-ltl-dev", "synthetic:ltl-coverage", "intent", "none", data="dev"),
+        Job(
+            "approach-sketch-human-original",
+            "synthetic:sketch",
+            "intent",
+            "none",
+            augmented=False,
+        ),
+        Job(
+            "approach-ltl-human-original",
+            "synthetic:ltl-coverage",
+            "intent",
+            "none",
+            augmented=False,
+        ),
+        Job("sketch-cv", "sketch", "intent", "cv"),
+        Job("sketch-heldout-formulas", "sketch", "intent", "heldout-formulas"),
+        Job(
+            "sketch-heldout-templates",
+            "sketch",
+            "intent",
+            "heldout-templates",
+            note="sketch-*: the sketch model trained on the corpus (gold formulas read back "
+            "as sketches; pairs outside the fragment or naming unlifted places are left out "
+            "of training): a held-out template is composed from the kinds of the others.",
+        ),
     )
 }
+
+#: The hand-written development sets.
+DEV_FILES = {
+    "dev-a": ROOT / "benches" / "data" / "lang_dev_a.tsv",
+    "dev-b": ROOT / "benches" / "data" / "lang_dev_b.tsv",
+}
+#: Synthetic training pairs for the "synthetic:PRESET" models (the shipped recipe's size).
+SYNTHETIC_PAIRS = 60000
+_TRAINED: dict[tuple[str, int], Any] = {}
+
+
+def synthetic_model(preset: str, seed: int, quiet: bool) -> Any:
+    """A preset trained on the synthetic grammar (once per run and seed)."""
+    key = (preset, seed)
+    if key not in _TRAINED:
+        from apmdp.lang.synthetic import generate_sketches
+
+        pairs = generate_sketches(SYNTHETIC_PAIRS, seed=seed)
+        _TRAINED[key] = train(pairs, preset=PRESETS[preset], seed=seed, progress=not quiet)
+    return _TRAINED[key]
+
+
+def dev_pairs(data: str) -> list[tuple[Pair, tuple[str, ...]]]:
+    """The tagged pairs of a development data set name."""
+    names = ["dev-a", "dev-b"] if data == "dev" else [data]
+    return [item for name in names for item in read_tagged_pairs(DEV_FILES[name])]
+
+
+def tag_accuracy(result: EvalResult, tags: list[tuple[str, ...]]) -> dict[str, dict[str, float]]:
+    """Semantic accuracy per tag and per number of places (dev sets)."""
+    hits: dict[str, list[bool]] = defaultdict(list)
+    for e, ts in zip(result.examples, tags, strict=True):
+        for t in ts:
+            hits[t].append(e.semantic)
+    return {
+        t: {"n": len(v), "semantic": sum(v) / len(v)}
+        for t, v in sorted(hits.items(), key=lambda kv: (kv[0].startswith("n="), kv[0]))
+    }
 
 
 class Oracle:
@@ -160,8 +247,14 @@ def run_job(
     job: Job, corpus: Path, seed: int, quiet: bool
 ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """Run a job: its record (no corpus text in it) and its commonest errors (with text)."""
-    intent = read_corpus(corpus, augmented=job.augmented, gold="intent")
-    written = read_corpus(corpus, augmented=job.augmented, gold="written")
+    tags: list[tuple[str, ...]] = []
+    if job.data == "corpus":
+        intent = read_corpus(corpus, augmented=job.augmented, gold="intent")
+        written = read_corpus(corpus, augmented=job.augmented, gold="written")
+    else:
+        tagged = dev_pairs(job.data)
+        intent = written = [p for p, _ in tagged]
+        tags = [t for _, t in tagged]
     train_pairs = intent if job.train_gold == "intent" else written
     world, full = SemanticJudge(corpus_alphabet()), SemanticJudge(None)
     res_i, res_w, seconds, probes = [], [], [], []
@@ -172,6 +265,9 @@ def run_job(
             model = Oracle([intent[i] for i in te])
         elif job.model == "default":
             model = load_model(DEFAULT_MODEL)
+        elif job.model.startswith("synthetic:"):
+            model = synthetic_model(job.model.split(":", 1)[1], seed, quiet)
+            seconds.append(time.perf_counter() - t0)
         else:
             model = train(
                 [train_pairs[i] for i in tr],
@@ -229,10 +325,27 @@ def run_job(
         },
         "confusion": [{"gold": g, "predicted": p, "count": c} for g, p, c in ri.confusion(10)],
         "note": job.note,
+        "data": job.data,
+        "by_tag": tag_accuracy(ri, tags) if tags else {},
+        "translate_ms_median": _translate_ms(model, [p.sentence for p in intent[:200]]),
     }, [
         {"sentence": s, "gold": g, "predicted": p, "count": c}
         for (s, g, p), c in errors.most_common()
     ]
+
+
+def _translate_ms(model: Any, sentences: list[str]) -> float | None:
+    """Median milliseconds to translate one command on a warm model (one at a time)."""
+    if not hasattr(model, "translate") or not sentences:
+        return None
+    model.translate_many(sentences[:5], strict=False)  # warm up
+    times = []
+    for s in sentences:
+        t0 = time.perf_counter()
+        model.translate_many([s], strict=False)
+        times.append((time.perf_counter() - t0) * 1000)
+    times.sort()
+    return round(times[len(times) // 2], 3)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -259,6 +372,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"corpus not found at {args.corpus} (set APMDP_SHARED or --corpus)", file=sys.stderr)
         return 2
     jobs_dir = args.out / "jobs"
+    jobs_dir.mkdir(parents=True, exist_ok=True)
+    args.errors_dir.mkdir(parents=True, exist_ok=True)
     jobs_dir.mkdir(parents=True, exist_ok=True)
     args.errors_dir.mkdir(parents=True, exist_ok=True)
     for name in args.jobs.split(","):

@@ -17,6 +17,7 @@ TOP_KEYS = {
     "command",
     "translation",
     "formula",
+    "understood_as",
     "world",
     "method",
     "objective",
@@ -48,6 +49,7 @@ def test_json_schema_for_ltl(capsys: pytest.CaptureFixture[str]) -> None:
     assert doc["schema"] == SCHEMA
     assert doc["command"] is None and doc["translation"] is None
     assert doc["formula"] == "F (red_room & F landmark_3)"
+    assert doc["understood_as"] == "go to red_room, then go to landmark_3"
     assert doc["world"]["name"] == "e1" and doc["world"]["cells"] == 104
     assert doc["status"] == "solved" and doc["check"] is True
     assert doc["length"] == len(doc["actions"]) == len(doc["cells"]) - 1

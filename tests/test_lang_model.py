@@ -21,7 +21,7 @@ from apmdp.lang.model import ModelConfig  # noqa: E402
 from apmdp.lang.synthetic import generate  # noqa: E402
 from apmdp.lang.train import BASELINE, TrainConfig, train  # noqa: E402
 
-TINY = ModelConfig(embedding=16, hidden=32)
+TINY = ModelConfig(embedding=32, hidden=64)
 FAST = TrainConfig(epochs=6, batch_size=32, lr=1e-2, threads=1)
 
 

@@ -20,9 +20,9 @@ from typing import Any, NoReturn
 from apmdp._messages import one_line, quote
 from apmdp.bench.cli import register_bench
 from apmdp.cli_fly import register_fly
-from apmdp.cli_plan import register_plan
+from apmdp.cli_plan import refused, register_plan
 from apmdp.cli_show import register_automaton, register_world
-from apmdp.errors import ApmdpError
+from apmdp.errors import ApmdpError, CoverageError
 
 __all__ = ["REGISTRARS", "ArgumentParser", "StdoutError", "build_parser", "main"]
 
@@ -52,7 +52,10 @@ def _cmd_translate(args: argparse.Namespace) -> int:
 
     model = load_model(args.model)
     props = _propositions(args.propositions)
-    results = model.translate_many(args.sentence, propositions=props)
+    try:
+        results = model.translate_many(args.sentence, propositions=props)
+    except CoverageError as exc:
+        return refused(exc)
     for r in results:
         if args.json:
             print(
@@ -63,11 +66,15 @@ def _cmd_translate(args: argparse.Namespace) -> int:
                         "lifted_sentence": r.lifted_sentence,
                         "lifted_formula": r.lifted_formula,
                         "referents": list(r.referents),
+                        "sketch": r.sketch,
+                        "understood_as": r.understood_as,
                     }
                 )
             )
         else:
             print(r.formula)
+            if r.understood_as is not None:
+                print(f"  understood: {r.understood_as}")
     return 0
 
 

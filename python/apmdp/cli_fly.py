@@ -18,10 +18,12 @@ from apmdp.cli_plan import (
     Output,
     add_task_arguments,
     parse_cell,
+    refused,
     resolve_task,
     resolve_world,
     write_outputs,
 )
+from apmdp.errors import CoverageError
 
 __all__ = ["register_fly"]
 
@@ -34,7 +36,10 @@ def _cmd_fly(args: argparse.Namespace) -> int:
 
     world = resolve_world(args.world)
     start = parse_cell(args.start)
-    source = resolve_task(args.command, args.ltl, world, args.model)
+    try:
+        source = resolve_task(args.command, args.ltl, world, args.model)
+    except CoverageError as exc:
+        return refused(exc)
     flight = fly(
         world,
         source.formula,
@@ -67,6 +72,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
         doc = {
             "command": source.command,
             "translation": source.translation_dict(),
+            "understood_as": source.understood_as,
             "world": world.name,
             "slip": world.slip if args.slip is None else args.slip,
             "seed": args.seed,
@@ -77,6 +83,8 @@ def _cmd_fly(args: argparse.Namespace) -> int:
         if source.command is not None:
             print(f"command   {source.command}")
         print(f"formula   {source.formula}")
+        if source.understood_as is not None:
+            print(f"understood {source.understood_as}")
         slip = world.slip if args.slip is None else args.slip
         print(f"arena     {world.name}, slip {slip}, seed {args.seed}")
         floors = {n for n in world.places if world.places[n].floors}

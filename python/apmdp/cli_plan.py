@@ -23,13 +23,20 @@ from pathlib import Path
 from typing import Any
 
 from apmdp._messages import one_line, quote
-from apmdp.errors import ApmdpError, InvalidArgumentError, TranslationError
+from apmdp.errors import (
+    ApmdpError,
+    AutomatonTooLargeError,
+    CoverageError,
+    InvalidArgumentError,
+    TranslationError,
+)
 
 __all__ = [
     "SCHEMA",
     "TaskSource",
     "format_moves",
     "plan_document",
+    "refused",
     "register_plan",
     "resolve_task",
     "resolve_world",
@@ -138,6 +145,9 @@ class TaskSource:
         referents: ``referents[k]`` is the proposition of placeholder ``#k``.
         model_formula: The translation as the model wrote it (corpus token syntax).
         seconds: Time the translation took (model loading included), 0 for ``--ltl``.
+        understood_as: The task read back in plain English (None outside the fragment
+            that reads back), shown before anything is planned.
+        sketch: The task sketch the formula was composed from (sketch models), or None.
     """
 
     command: str | None
@@ -147,6 +157,8 @@ class TaskSource:
     referents: tuple[str, ...] = ()
     model_formula: str | None = None
     seconds: float = 0.0
+    understood_as: str | None = None
+    sketch: str | None = None
 
     def translation_dict(self) -> dict[str, Any] | None:
         """The translation part of the JSON document (None for ``--ltl``)."""
@@ -157,8 +169,22 @@ class TaskSource:
             "lifted_sentence": self.lifted_sentence,
             "lifted_formula": self.lifted_formula,
             "grounding": {f"#{k}": name for k, name in enumerate(self.referents)},
+            "sketch": self.sketch,
             "seconds": self.seconds,
         }
+
+
+def refused(exc: CoverageError) -> int:
+    """Report a command that cannot be represented exactly: one line, status 1.
+
+    Args:
+        exc: The refusal, naming the words that could not be placed.
+
+    Returns:
+        The exit status (1: no plan, nothing was planned).
+    """
+    print(f"apmdp: refused: {one_line(exc)}", file=sys.stderr)
+    return 1
 
 
 def resolve_task(
@@ -185,7 +211,10 @@ def resolve_task(
     if (command is None) == (ltl_text is None):
         raise InvalidArgumentError("give either a command or --ltl FORMULA (exactly one)")
     if ltl_text is not None:
-        return TaskSource(None, str(ltl.parse(ltl_text)))
+        from apmdp.lang.sketch import read_back
+
+        text = str(ltl.parse(ltl_text))
+        return TaskSource(None, text, understood_as=read_back(text))
     from apmdp.lang import translate
 
     assert command is not None
@@ -205,6 +234,8 @@ def resolve_task(
         tuple(t.referents),
         t.formula,
         seconds,
+        t.understood_as,
+        t.sketch,
     )
 
 
@@ -262,15 +293,86 @@ def automaton_summary(automaton: Any) -> dict[str, Any]:
     }
 
 
-def task_automaton(world: Any, formula: str) -> Any:
-    """The planning automaton of a formula over the world's letters."""
+def task_automaton(
+    world: Any,
+    formula: str,
+    *,
+    max_states: int | None = None,
+    time_limit: float | None = None,
+) -> Any:
+    """The planning automaton of a formula over the world's letters.
+
+    Args:
+        world: The world.
+        formula: The task (LTL text).
+        max_states: The translation's state budget (default: ``DEFAULT_MAX_STATES``).
+        time_limit: Its time budget in seconds (default: ``DEFAULT_TIME_LIMIT``).
+
+    Raises:
+        AutomatonTooLargeError: Past a budget (``--max-states``, ``--time-limit``).
+    """
     from apmdp import ltl
 
     f = ltl.parse(formula)
     props = sorted(f.propositions)
     world.check_propositions(props)
     letters, _ = world.letters(props)
-    return ltl.to_automaton(f, letters)
+    return ltl.to_automaton(
+        f,
+        letters,
+        max_states=ltl.DEFAULT_MAX_STATES if max_states is None else max_states,
+        time_limit=ltl.DEFAULT_TIME_LIMIT if time_limit is None else time_limit,
+    )
+
+
+def _positive_int(text: str) -> int:
+    """An argparse type: a positive integer (at most 18 digits)."""
+    digits = text.strip()
+    if not (digits.isascii() and digits.isdigit() and len(digits) <= 18 and int(digits) >= 1):
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {quote(text)}")
+    return int(digits)
+
+
+def _seconds(text: str) -> float:
+    """An argparse type: a finite number of seconds >= 0."""
+    import math
+
+    try:
+        value = float(text) if len(text) <= 40 else math.nan
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"expected seconds (a number >= 0), got {quote(text)}")
+    return value
+
+
+def add_budget_arguments(p: argparse.ArgumentParser) -> None:
+    """``--max-states`` and ``--time-limit``: the automaton translation's budget."""
+    from apmdp.ltl import DEFAULT_MAX_STATES, DEFAULT_TIME_LIMIT
+
+    p.add_argument(
+        "--max-states",
+        type=_positive_int,
+        metavar="N",
+        help=f"most automaton states the translation may build (default {DEFAULT_MAX_STATES})",
+    )
+    p.add_argument(
+        "--time-limit",
+        type=_seconds,
+        metavar="SECONDS",
+        help=f"most seconds the automaton may take to build (default {DEFAULT_TIME_LIMIT:g})",
+    )
+
+
+def _budget_result(
+    formula: str, start: tuple[int, int, int], exc: Exception, seconds: float, args: Any
+) -> Any:
+    """The ``budget`` result of a plan whose automaton passed its budget."""
+    from apmdp.plan.result import PlanResult, PlanStats, PlanStatus
+
+    stats = PlanStats(method=args.method, objective=args.objective, note=str(exc))
+    stats.seconds = {"translate": seconds, "total": seconds}
+    return PlanResult(PlanStatus.BUDGET, [start], [], [], formula, stats)
 
 
 # -- apmdp plan ------------------------------------------------------------------------------
@@ -290,7 +392,7 @@ def plan_document(
     Args:
         source: The task's source.
         world: The world.
-        automaton: The planning automaton.
+        automaton: The planning automaton (None when it passed its budget).
         result: The :class:`apmdp.PlanResult`.
         report: The :class:`apmdp.plan.CheckReport` (None when there is no plan to check).
         method: The planner.
@@ -306,11 +408,12 @@ def plan_document(
         "command": source.command,
         "translation": source.translation_dict(),
         "formula": source.formula,
+        "understood_as": source.understood_as,
         "world": world_summary(world),
         "method": method,
         "objective": objective,
         "start": list(start),
-        "automaton": automaton_summary(automaton),
+        "automaton": None if automaton is None else automaton_summary(automaton),
         "status": data["status"],
         "length": data["length"],
         "actions": data["actions"],
@@ -341,6 +444,8 @@ def _print_text(doc: dict[str, Any], out: Any) -> None:
         grounding = ", ".join(f"{k} = {v}" for k, v in tr["grounding"].items())
         line("grounding", f"{grounding or '(none)'}  ({tr['seconds'] * 1000:.0f} ms)")
     line("formula", doc["formula"])
+    if doc["understood_as"] is not None:
+        line("understood", doc["understood_as"])
     w = doc["world"]
     line(
         "world",
@@ -348,14 +453,17 @@ def _print_text(doc: dict[str, Any], out: Any) -> None:
         f"{w['rooms']} rooms, {w['floors']} floors; start {tuple(doc['start'])}",
     )
     a = doc["automaton"]
-    rej = "none" if a["rejecting"] is None else a["rejecting"]
-    line(
-        "automaton",
-        f"{a['states']} states over {a['letters']} letters; initial {a['initial']}, "
-        f"accepting {a['accepting']}, rejecting {rej}",
-    )
-    for e in a["edges"]:
-        print(f"{'':<13}{e['from']} -> {e['to']}  {e['guard']}", file=out)
+    if a is None:
+        line("automaton", "not built: it passed its budget (see plan)")
+    else:
+        rej = "none" if a["rejecting"] is None else a["rejecting"]
+        line(
+            "automaton",
+            f"{a['states']} states over {a['letters']} letters; initial {a['initial']}, "
+            f"accepting {a['accepting']}, rejecting {rej}",
+        )
+        for e in a["edges"]:
+            print(f"{'':<13}{e['from']} -> {e['to']}  {e['guard']}", file=out)
     st = doc["stats"]
     if doc["status"] == "solved":
         n = doc["length"]
@@ -425,9 +533,24 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     start = parse_cell(args.start) or tuple(world.start)
     if not world.is_free(start):
         world.index_of(start)  # raises CellError naming the cell
-    source = resolve_task(args.command, args.ltl, world, args.model)
-    automaton = task_automaton(world, source.formula)
-    result = plan(world, source.formula, method=args.method, objective=args.objective, start=start)
+    try:
+        source = resolve_task(args.command, args.ltl, world, args.model)
+    except CoverageError as exc:
+        # part of the command cannot be represented: plan nothing rather than a lesser task
+        return refused(exc)
+    t0 = time.perf_counter()
+    try:
+        automaton = task_automaton(
+            world, source.formula, max_states=args.max_states, time_limit=args.time_limit
+        )
+    except AutomatonTooLargeError as exc:  # a budget: exit 1 with the document
+        automaton = None
+        result = _budget_result(source.formula, start, exc, time.perf_counter() - t0, args)
+    else:
+        built = time.perf_counter() - t0
+        result = plan(world, automaton, method=args.method, objective=args.objective, start=start)
+        result.stats.add_time("translate", built)
+        result.stats.add_time("total", built)
     report = check(world, result, source.formula) if result.solved else None
     doc = plan_document(
         source,
@@ -487,4 +610,5 @@ def register_plan(sub: Subparsers) -> None:
     p.add_argument("--json", action="store_true", help=f"print the {SCHEMA} JSON document")
     p.add_argument("--png", type=Path, metavar="FILE", help="draw the world and the plan (3D)")
     p.add_argument("--html", type=Path, metavar="FILE", help="write an interactive 3D view")
+    add_budget_arguments(p)
     p.set_defaults(func=_cmd_plan)

@@ -16,6 +16,7 @@ __all__ = [
     "CellError",
     "CheckpointError",
     "CorpusError",
+    "CoverageError",
     "DuplicateNameError",
     "HOAError",
     "InvalidArgumentError",
@@ -134,6 +135,22 @@ class CheckpointError(ApmdpError, ValueError):
 
 class TranslationError(ApmdpError, ValueError):
     """A command cannot be translated to LTL (e.g. it names none of the world's places)."""
+
+
+class CoverageError(TranslationError):
+    """A command cannot be represented exactly: part of it would be left out of the task.
+
+    Raised instead of translating a command with words that name no place of the world
+    ("the kitchen", "landmark 7") or with more places than the model can write. ``apmdp
+    plan`` then exits 1 and plans nothing.
+
+    Attributes:
+        words: the words (phrases) that could not be placed.
+    """
+
+    def __init__(self, message: str, words: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        self.words = words
 
 
 class OutputFileError(ApmdpError, ValueError):

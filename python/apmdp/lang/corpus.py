@@ -37,6 +37,7 @@ __all__ = [
     "read_corpus",
     "read_lines",
     "read_pairs",
+    "read_tagged_pairs",
     "write_pairs",
 ]
 
@@ -178,6 +179,39 @@ def read_pairs(path: str | os.PathLike[str], *, gold: Gold = "written") -> list[
             formula = intent_gold(formula)
         pairs.append(Pair(cols[0].strip(), formula))
     return pairs
+
+
+def read_tagged_pairs(path: str | os.PathLike[str]) -> list[tuple[Pair, tuple[str, ...]]]:
+    """Read a three-column TSV file: ``sentence<TAB>formula<TAB>tags`` per line.
+
+    The format of the hand-written development sets (``benches/data``): tags are
+    comma-separated (``seq,avoid,n=3``). Blank lines and lines starting with ``#`` are
+    skipped.
+
+    Args:
+        path: the file.
+
+    Returns:
+        The pairs with their tags, in file order.
+
+    Raises:
+        CorpusError: a line does not have three tab-separated columns with a command and a
+            formula.
+    """
+    p = Path(path)
+    out = []
+    for i, line in enumerate(read_lines(p), start=1):
+        if not line.strip() or line.startswith("#"):
+            continue
+        cols = line.split("\t")
+        if len(cols) != 3 or not cols[0].strip() or not cols[1].strip():
+            raise CorpusError(
+                f"{str(p)!r} line {i}: expected 'sentence<TAB>formula<TAB>tags', got "
+                f"{len(cols)} column(s): {line[:80]!r}"
+            )
+        tags = tuple(t.strip() for t in cols[2].split(",") if t.strip())
+        out.append((Pair(cols[0].strip(), cols[1].strip()), tags))
+    return out
 
 
 def write_pairs(path: str | os.PathLike[str], pairs: Iterable[Pair]) -> None:

@@ -168,6 +168,9 @@ class Scored:
         parses: the prediction parses.
         lifted_sentence: the lifted command (lifted models).
         lifted_formula: the model's lifted output (lifted models).
+        refusal: why the model refused the command (scored as wrong), else None.
+        dropped: places the command names that the formula leaves out with no role that
+            explains it (a coverage violation when non-empty).
     """
 
     sentence: str
@@ -179,6 +182,8 @@ class Scored:
     parses: bool
     lifted_sentence: str | None = None
     lifted_formula: str | None = None
+    refusal: str | None = None
+    dropped: tuple[str, ...] = ()
 
 
 @dataclass
@@ -201,6 +206,16 @@ class EvalResult:
     parse_rate: float
     examples: list[Scored] = field(default_factory=list, repr=False)
 
+    @property
+    def refusals(self) -> int:
+        """Commands the model refused (each scored as wrong)."""
+        return sum(1 for e in self.examples if e.refusal is not None)
+
+    @property
+    def coverage_violations(self) -> int:
+        """Translations that leave out a named place with no role that explains it."""
+        return sum(1 for e in self.examples if e.dropped)
+
     def summary(self) -> dict[str, float | int]:
         """The accuracies as a dict (no examples)."""
         return {
@@ -209,6 +224,8 @@ class EvalResult:
             "semantic": self.semantic,
             "semantic_all": self.semantic_all,
             "parse_rate": self.parse_rate,
+            "refusals": self.refusals,
+            "coverage_violations": self.coverage_violations,
         }
 
     def errors(self) -> list[dict[str, Any]]:
@@ -302,20 +319,48 @@ def score(
             parses = True
         except ApmdpError:
             parses = False
+        refusal = getattr(pred, "refusal", None)
         out.append(
             Scored(
                 pair.sentence,
                 g,
                 p,
                 exact,
-                world(p, g),
-                full(p, g),
+                refusal is None and world(p, g),
+                refusal is None and full(p, g),
                 parses,
                 getattr(pred, "lifted_sentence", None),
                 getattr(pred, "lifted_formula", None),
+                refusal,
+                () if refusal is not None or not parses else dropped_places(pred, world.parse(p)),
             )
         )
     return _aggregate(out)
+
+
+def dropped_places(translation: Any, formula: Any) -> tuple[str, ...]:
+    """The places a translation's command names that its formula leaves out unexplained.
+
+    A place may stay out of the formula only with a role that explains it (the origin of
+    "from A to B": a ``from`` item of the sketch).
+
+    Args:
+        translation: a :class:`~apmdp.lang.translator.Translation` (``referents``, and
+            ``sketch`` for sketch models).
+        formula: its formula, parsed.
+
+    Returns:
+        The dropped places, in order of mention.
+    """
+    explained = set(formula.propositions)
+    sketch = getattr(translation, "sketch", None)
+    if sketch:
+        from apmdp.lang.sketch import parse_sketch
+
+        explained |= {
+            a for item in parse_sketch(sketch).items if item.kind == "from" for a in item.atoms
+        }
+    return tuple(r for r in getattr(translation, "referents", ()) if r not in explained)
 
 
 def _rng(seed: int | np.random.Generator | None) -> np.random.Generator:

@@ -50,11 +50,13 @@ class GrammarState:
         expect_operand: the next token must start an operand.
         depth: open parentheses.
         done: the end token was emitted.
+        used: the placeholders written so far (for coverage).
     """
 
     expect_operand: bool = True
     depth: int = 0
     done: bool = False
+    used: frozenset[str] = frozenset()
 
 
 class FormulaGrammar:
@@ -62,9 +64,12 @@ class FormulaGrammar:
 
     Args:
         itos: the target vocabulary (id -> token), specials included.
+        coverage: the end token is allowed only once every placeholder among the
+            referents has been written (a translation never drops a named place).
     """
 
-    def __init__(self, itos: Sequence[str]) -> None:
+    def __init__(self, itos: Sequence[str], *, coverage: bool = False) -> None:
+        self.coverage = coverage
         self.itos = list(itos)
         self.eos = self.itos.index(EOS)
         self.unary = [i for i, t in enumerate(self.itos) if t in UNARY]
@@ -91,16 +96,20 @@ class FormulaGrammar:
         Returns:
             The new state.
         """
+        used = state.used
         if token_id == self.eos:
-            return GrammarState(False, state.depth, True)
+            return GrammarState(False, state.depth, True, used)
         if token_id in self.atoms:
-            return GrammarState(False, state.depth)
+            name = self.atoms[token_id]
+            if is_placeholder(name):
+                used = used | {name}
+            return GrammarState(False, state.depth, False, used)
         if token_id in self.lpar:
-            return GrammarState(True, state.depth + 1)
+            return GrammarState(True, state.depth + 1, False, used)
         if token_id in self.rpar:
-            return GrammarState(False, state.depth - 1)
+            return GrammarState(False, state.depth - 1, False, used)
         # unary and binary operators both leave an operand to come
-        return GrammarState(True, state.depth)
+        return GrammarState(True, state.depth, False, used)
 
     def allowed(
         self,
@@ -123,24 +132,30 @@ class FormulaGrammar:
             return [self.eos]
         d = state.depth
         out: list[int] = []
+        # with coverage, each placeholder still to write costs at least two tokens
+        missing = 0
+        if self.coverage and referents is not None:
+            missing = sum(1 for r in referents if is_placeholder(r) and r not in state.used)
         if state.expect_operand:
-            # the shortest completion after an atom: d closing parentheses, then the end
-            atoms = [
-                i
-                for i, name in self.atoms.items()
-                if referents is None or name == "" or name in referents
-            ]
-            if remaining >= d + 2:
-                out += atoms
-            if remaining >= d + 3:
+            # the shortest completion after an atom: d closing parentheses, then the end,
+            # plus two tokens (an operator and the atom) per placeholder still missing
+            for i, name in self.atoms.items():
+                if referents is not None and name != "" and name not in referents:
+                    continue
+                left = missing - (
+                    1 if self.coverage and name not in state.used and is_placeholder(name) else 0
+                )
+                if remaining >= d + 2 + 2 * left:
+                    out.append(i)
+            if remaining >= d + 3 + 2 * max(missing - 1, 0):
                 out += self.unary
-            if remaining >= d + 4:
+            if remaining >= d + 4 + 2 * max(missing - 1, 0):
                 out += self.lpar
         else:
-            if d == 0:
+            if d == 0 and not missing:
                 out.append(self.eos)
-            if d > 0 and remaining >= d + 1:
+            if d > 0 and remaining >= d + 1 + 2 * missing:
                 out += self.rpar
-            if remaining >= d + 3:
+            if remaining >= d + 3 + 2 * max(missing - 1, 0):
                 out += self.binary
         return out

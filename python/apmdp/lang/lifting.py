@@ -12,7 +12,7 @@ world's propositions are thus the only possible referents.
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass
 
 from apmdp.lang.corpus import formula_tokens
@@ -26,6 +26,7 @@ __all__ = [
     "is_placeholder",
     "lift_formula",
     "placeholder",
+    "unplaced_words",
 ]
 
 #: The twelve propositions of the human corpus.
@@ -143,6 +144,8 @@ def expressions(name: str) -> list[tuple[str, ...]]:
     if not parts:
         return []
     out: list[tuple[str, ...]] = [tuple(parts)]
+    if len(parts) > 1 and re.fullmatch(r"[a-z0-9_]+", name):
+        out.append((name,))  # the proposition's own name, as a user may type it
     if len(parts) == 2:
         a, b = parts
         # index + head ("first_floor", "2_floor") or head + index ("landmark_1", "room_3")
@@ -340,3 +343,68 @@ def ground(tokens: Sequence[str], referents: Sequence[str]) -> str:
 
 
 _KEYWORDS = frozenset({"true", "false", "xor"})
+
+#: Nouns that head a place expression: one left in a lifted command names a place that
+#: the world does not have ("the black room", "landmark 7", "the fourth floor").
+PLACE_NOUNS = frozenset(
+    {"room", "rooms", "floor", "floors", "level", "levels", "landmark", "landmarks"}
+    | {"storey", "story", "area", "zone", "region", "hall", "hallway", "corridor", "kitchen"}
+)
+# Words before a place noun that refer back to a place already named ("that room").
+_ANAPHORA = frozenset({"that", "this", "same", "those", "these", "it", "its"})
+# Words that may stand before a place name, and words that may end its phrase: an unknown
+# word between them is taken as the name of a place the world does not have.
+_BEFORE_NAME = frozenset({"the", "to", "into", "through", "via", "past", "at", "toward", "towards"})
+_AFTER_NAME = frozenset(
+    {",", ".", "!", ";", "and", "or", "then", "before", "after", "but", "while", "until"}
+    | {"without", "first", "next", "last", "finally"}
+)
+_FUNCTION_WORDS = frozenset({"the", "a", "an", "to", "of", "and", "or", "then", ","})
+
+
+def unplaced_words(tokens: Sequence[str], *, known: Collection[str] = ()) -> list[str]:
+    """Phrases of a lifted command that look like places but name none of the world's.
+
+    Two kinds are found: a place noun that lifting left in place ("the black room",
+    "landmark 7", "the fourth floor", "a room") unless it refers back ("that room", "the
+    same room"), and an unknown word (not in ``known``) standing where a place name
+    stands ("go to the kitchen, then ...").
+
+    Args:
+        tokens: the lifted command's tokens.
+        known: the words the model knows (an unknown word is a candidate name).
+
+    Returns:
+        The phrases, in order (empty when every place-like phrase was lifted).
+    """
+    out: list[str] = []
+    n = len(tokens)
+    for i, tok in enumerate(tokens):
+        prev = tokens[i - 1] if i else ""
+        nxt = tokens[i + 1] if i + 1 < n else ""
+        if tok in PLACE_NOUNS:
+            if prev in _ANAPHORA or (i >= 2 and tokens[i - 2] in _ANAPHORA and prev == "same"):
+                continue
+            start, end = i, i + 1
+            # the modifier of the noun: after a determiner ("the black room"), or a word
+            # the model does not know ("go to black room")
+            if (
+                prev
+                and prev not in _FUNCTION_WORDS
+                and not is_placeholder(prev)
+                and ((i >= 2 and tokens[i - 2] in _DETERMINERS) or (known and prev not in known))
+            ):
+                start = i - 1
+            if nxt and (nxt.isdigit() or nxt in NUMBER_WORDS):
+                end = i + 2
+            out.append(" ".join(tokens[start:end]))
+        elif (
+            known
+            and tok.isalpha()
+            and len(tok) >= 3
+            and tok not in known
+            and prev in _BEFORE_NAME
+            and (nxt == "" or nxt in _AFTER_NAME)
+        ):
+            out.append(tok)
+    return list(dict.fromkeys(out))

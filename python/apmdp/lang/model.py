@@ -18,6 +18,7 @@ from torch import nn
 
 from apmdp.errors import CheckpointError
 from apmdp.lang.grammar import FormulaGrammar
+from apmdp.lang.sketch import SketchGrammar
 
 __all__ = ["ModelConfig", "Seq2Seq"]
 
@@ -34,8 +35,13 @@ class ModelConfig:
         dropout: dropout on embeddings and decoder outputs.
         reverse_source: feed the source tokens reversed (the reference's choice).
         constrained: mask decoding by the LTL grammar (and the allowed referents).
-        max_source_len: longer commands are truncated.
+        max_source_len: the longest command (in tokens) the model reads; a longer one is
+            refused with a :class:`~apmdp.errors.TranslationError`, never truncated.
         max_target_len: decoding stops after this many tokens (end token included).
+        target: what the decoder writes: ``"ltl"`` (formula tokens) or ``"sketch"`` (a
+            task sketch, :mod:`apmdp.lang.sketch`, composed into LTL by rule).
+        coverage: decoding cannot end before every placeholder of the command is used (a
+            place is never dropped); lifted models only.
     """
 
     lifted: bool = True
@@ -47,6 +53,8 @@ class ModelConfig:
     constrained: bool = True
     max_source_len: int = 64
     max_target_len: int = 32
+    target: str = "ltl"
+    coverage: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """The config as a plain dict (for checkpoints)."""
@@ -68,6 +76,7 @@ class ModelConfig:
         if not isinstance(data, dict):
             raise CheckpointError(f"model config is a {type(data).__name__}, not a dict")
         known = {f.name: f for f in fields(cls)}
+        data = {**{k: v for k, v in _ADDED_FIELDS.items() if k not in data}, **data}
         unknown = set(data) - set(known)
         if unknown:
             raise CheckpointError(f"model config has unknown fields {sorted(unknown)}")
@@ -90,9 +99,16 @@ class ModelConfig:
             raise CheckpointError(f"model config sizes out of range: {cfg}")
         if not (0 < cfg.max_source_len <= 4096 and 2 < cfg.max_target_len <= 4096):
             raise CheckpointError(f"model config lengths out of range: {cfg}")
+        if cfg.target not in ("ltl", "sketch"):
+            raise CheckpointError(f"model config target {cfg.target!r} is not 'ltl' or 'sketch'")
         if not 0.0 <= cfg.dropout < 1.0:
             raise CheckpointError(f"model config dropout {cfg.dropout} not in [0, 1)")
         return cfg
+
+
+#: Fields added after version 1 checkpoints were first written, with the value that keeps
+#: an older checkpoint's behaviour.
+_ADDED_FIELDS: dict[str, object] = {"target": "ltl", "coverage": False}
 
 
 class Seq2Seq(nn.Module):
@@ -203,7 +219,7 @@ class Seq2Seq(nn.Module):
         *,
         bos: int,
         eos: int,
-        grammar: FormulaGrammar | None = None,
+        grammar: FormulaGrammar | SketchGrammar | None = None,
         referents: Sequence[Collection[str] | None] | None = None,
     ) -> list[list[int]]:
         """Greedy decoding, masked by the grammar when one is given.
@@ -233,7 +249,7 @@ class Seq2Seq(nn.Module):
                 allowed = torch.zeros_like(logits, dtype=torch.bool)
                 for b in range(batch):
                     refs = referents[b] if referents is not None else None
-                    ids = grammar.allowed(states[b], limit - t, refs)
+                    ids = grammar.allowed(states[b], limit - t, refs)  # type: ignore[arg-type]
                     allowed[b, ids or [eos]] = True
                 logits = logits.masked_fill(~allowed, float("-inf"))
             choice = logits.argmax(-1)
@@ -242,7 +258,7 @@ class Seq2Seq(nn.Module):
                     continue
                 tok = int(choice[b])
                 if grammar is not None:
-                    states[b] = grammar.step(states[b], tok)
+                    states[b] = grammar.step(states[b], tok)  # type: ignore[arg-type]
                 if tok == eos:
                     done[b] = True
                 else:

@@ -19,23 +19,32 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from apmdp.errors import CorpusError
+from apmdp import ltl
+from apmdp.errors import ApmdpError, CorpusError
 from apmdp.lang.corpus import Pair
 from apmdp.lang.lifting import is_placeholder, placeholder
 from apmdp.lang.model import ModelConfig
+from apmdp.lang.sketch import KINDS, from_formula
 from apmdp.lang.tokens import Vocab
 from apmdp.lang.translator import Translator, lexicon, make_example, make_target
 
 __all__ = [
     "BASELINE",
     "LIFTED",
+    "LTL_COVERAGE",
     "PRESETS",
+    "SKETCH",
     "Preset",
     "TrainConfig",
+    "as_sketch",
     "seed_int",
     "train",
     "with_epochs",
 ]
+
+
+#: Placeholders every lifted model can write (so at most this many places per command).
+MAX_PLACES = 10
 
 
 @dataclass(frozen=True)
@@ -91,7 +100,21 @@ BASELINE = Preset(
     TrainConfig(epochs=1.7, batch_size=1, lr=1e-3, teacher_forcing=0.5, word_dropout=0.0, clip=0.0),
 )
 LIFTED = Preset("lifted", ModelConfig(), TrainConfig())
-PRESETS = {p.name: p for p in (BASELINE, LIFTED)}
+#: The shipped model's configuration: lifted commands to task sketches
+#: (:mod:`apmdp.lang.sketch`), decoding constrained by the sketch grammar with coverage, so
+#: every place named gets a role; the formula is composed by rule.
+SKETCH = Preset(
+    "sketch",
+    ModelConfig(target="sketch", coverage=True, max_source_len=128, max_target_len=40),
+    TrainConfig(epochs=3.0, batch_size=64, lr=3e-3, word_dropout=0.1),
+)
+#: The compared alternative: lifted commands straight to LTL tokens, with coverage.
+LTL_COVERAGE = Preset(
+    "ltl-coverage",
+    ModelConfig(coverage=True, max_source_len=128, max_target_len=200),
+    TrainConfig(epochs=3.0, batch_size=64, lr=3e-3, word_dropout=0.1),
+)
+PRESETS = {p.name: p for p in (BASELINE, LIFTED, SKETCH, LTL_COVERAGE)}
 
 
 def seed_int(seed: int | np.random.Generator | None) -> int:
@@ -180,18 +203,34 @@ def _train(
 ) -> Translator:
     # vocabularies from the training data
     examples = [make_example(p.sentence, lifted=mcfg.lifted, propositions=props) for p in pairs]
+    left_out = 0
+    if mcfg.target == "sketch":
+        # LTL gold (a corpus) is read back as sketches; pairs outside the fragment, or whose
+        # sketch does not give every named place a role, cannot teach coverage: left out
+        kept = []
+        for p, ex in zip(pairs, examples, strict=True):
+            sketch = as_sketch(p.formula, ex.referents)
+            if sketch is None:
+                left_out += 1
+            else:
+                kept.append((Pair(p.sentence, sketch), ex))
+        if not kept:
+            raise CorpusError("no training pair reads back as a sketch that covers its places")
+        pairs = [p for p, _ in kept]
+        examples = [ex for _, ex in kept]
     targets = [
         make_target(p.formula, ex, lifted=mcfg.lifted)
         for p, ex in zip(pairs, examples, strict=True)
     ]
-    src_vocab = Vocab.build(ex.source for ex in examples)
-    extra = [placeholder(k) for k in range(8)] if mcfg.lifted else []
+    extra = [placeholder(k) for k in range(MAX_PLACES)] if mcfg.lifted else []
+    src_vocab = Vocab(dict.fromkeys([*Vocab.build(ex.source for ex in examples).itos[4:], *extra]))
     tgt_vocab = Vocab(dict.fromkeys([*Vocab.build(targets).itos[4:], *extra]))
     info = {
         "preset": preset.name,
         "model": mcfg.to_dict(),
         "training": asdict(tcfg),
         "pairs": len(pairs),
+        "pairs_left_out": left_out,
         "propositions": list(props),
         "torch_seed": torch_seed,
         "torch": torch.__version__,
@@ -253,6 +292,29 @@ def _pad(seqs: Sequence[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
     for i, s in enumerate(seqs):
         out[i, : lengths[i]] = s[: lengths[i]]
     return out, lengths
+
+
+def as_sketch(formula: str, referents: Sequence[str]) -> str | None:
+    """A training target as a sketch: a sketch as it is, an LTL formula read back.
+
+    Args:
+        formula: the gold (sketch tokens, or LTL in corpus or Spot syntax).
+        referents: the places the command names.
+
+    Returns:
+        The sketch's text, or None when the formula is outside the fragment or its sketch
+        leaves a named place without a role.
+    """
+    toks = formula.split()
+    if toks and toks[0] in KINDS:
+        return formula
+    try:
+        sketch = from_formula(ltl.parse(formula))
+    except ApmdpError:
+        return None
+    if sketch is None or set(sketch.places) != set(referents):
+        return None
+    return str(sketch)
 
 
 def with_epochs(preset: Preset, epochs: float) -> Preset:

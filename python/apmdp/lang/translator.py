@@ -12,14 +12,30 @@ from typing import Any
 
 import torch
 
-from apmdp.errors import TranslationError, UnknownPropositionError
+from apmdp._messages import quote as _quote
+from apmdp.errors import CoverageError, TranslationError, UnknownPropositionError
 from apmdp.lang.corpus import formula_tokens
 from apmdp.lang.grammar import FormulaGrammar, atom_name
-from apmdp.lang.lifting import CORPUS_PROPOSITIONS, Lexicon, ground, placeholder
+from apmdp.lang.lifting import (
+    CORPUS_PROPOSITIONS,
+    Lexicon,
+    ground,
+    is_placeholder,
+    placeholder,
+    unplaced_words,
+)
 from apmdp.lang.model import ModelConfig, Seq2Seq
+from apmdp.lang.sketch import KINDS, SketchGrammar, parse_sketch, read_back, verbalise
 from apmdp.lang.tokens import BOS, EOS, Vocab, words
 
-__all__ = ["Example", "Translation", "Translator", "lexicon", "make_example", "make_target"]
+__all__ = [
+    "Example",
+    "Translation",
+    "Translator",
+    "lexicon",
+    "make_example",
+    "make_target",
+]
 
 _PROPOSITION_CHARS = frozenset("abcdefghijklmnopqrstuvwxyz0123456789_")
 
@@ -101,13 +117,14 @@ def make_target(formula: str, example: Example, *, lifted: bool) -> list[str]:
     Returns:
         The target tokens.
     """
-    toks = formula_tokens(formula)
+    sketch = formula.split()[:1] and formula.split()[0] in KINDS
+    toks = formula.split() if sketch else formula_tokens(formula)
     if not lifted:
         return toks
     index = {name: k for k, name in enumerate(example.referents)}
     out = []
     for tok in toks:
-        name = atom_name(tok)
+        name = None if sketch and (tok in KINDS or tok == "or") else atom_name(tok)
         if name and name in index:
             tok = tok[: len(tok) - len(name)] + placeholder(index[name])
         out.append(tok)
@@ -124,6 +141,12 @@ class Translation:
         lifted_sentence: the lifted command (lifted models), else None.
         lifted_formula: the model's lifted output (lifted models), else None.
         referents: ``referents[k]`` is the proposition of placeholder ``#k``.
+        sketch: the task sketch (grounded) the formula was composed from (sketch models),
+            else None.
+        understood_as: the formula read back in plain English (None when the formula is
+            outside the fragment that reads back).
+        refusal: why the command was refused (only from ``translate_many(...,
+            strict=False)``; ``formula`` is then empty), else None.
     """
 
     sentence: str
@@ -131,6 +154,9 @@ class Translation:
     lifted_sentence: str | None = None
     lifted_formula: str | None = None
     referents: tuple[str, ...] = field(default=())
+    sketch: str | None = None
+    understood_as: str | None = None
+    refusal: str | None = None
 
     def __str__(self) -> str:
         return self.formula
@@ -170,7 +196,11 @@ class Translator:
         self.source_vocab = source_vocab
         self.target_vocab = target_vocab
         self.network = network or Seq2Seq(config, len(source_vocab), len(target_vocab))
-        self.grammar = FormulaGrammar(target_vocab.itos)
+        self.grammar: FormulaGrammar | SketchGrammar = (
+            SketchGrammar(target_vocab.itos)
+            if config.target == "sketch"
+            else FormulaGrammar(target_vocab.itos, coverage=config.coverage)
+        )
         self.meta = dict(meta or {})
 
     # -- data preparation ---------------------------------------------------------------
@@ -194,7 +224,11 @@ class Translator:
         limit = self.config.max_source_len
         ids = []
         for src in sources:
-            seq = self.source_vocab.encode(list(src)[:limit]) or [self.source_vocab.unk]
+            if len(src) > limit:
+                raise TranslationError(
+                    f"the command has {len(src)} tokens; this model reads at most {limit}"
+                )
+            seq = self.source_vocab.encode(list(src)) or [self.source_vocab.unk]
             if self.config.reverse_source:
                 seq = seq[::-1]
             ids.append(seq)
@@ -233,7 +267,76 @@ class Translator:
         if not self.config.constrained:
             return None
         atoms = {placeholder(k) for k in range(len(example.referents))}
-        return atoms | props
+        return atoms if self.config.target == "sketch" else atoms | props
+
+    @property
+    def max_places(self) -> int:
+        """The most places one command may name (the placeholders the model can write)."""
+        return sum(1 for t in self.target_vocab.itos if is_placeholder(t))
+
+    def _refusal(
+        self, sentence: str, ex: Example, props: Sequence[str], strict: bool
+    ) -> TranslationError | None:
+        """Why a prepared command cannot be translated exactly (the error to raise), or None."""
+        shown = _quote(sentence)
+        if not ex.source:
+            return TranslationError(f"cannot translate {shown}: the command is empty")
+        if len(ex.source) > self.config.max_source_len:
+            return TranslationError(
+                f"cannot translate {shown}: it has {len(ex.source)} tokens, and this model "
+                f"reads at most {self.config.max_source_len} (max_source_len); shorten it"
+            )
+        if not self.config.lifted:
+            return None
+        if not ex.referents and strict:
+            return TranslationError(
+                f"cannot translate {shown}: it names none of the world's places "
+                f"({_quote(', '.join(props))})"
+            )
+        if len(ex.referents) > self.max_places:
+            return CoverageError(
+                f"cannot translate {shown}: it names {len(ex.referents)} places "
+                f"({', '.join(ex.referents)}), and this model handles at most {self.max_places}",
+                tuple(ex.referents[self.max_places :]),
+            )
+        if self.config.coverage:
+            unplaced = tuple(unplaced_words(ex.source, known=self.source_vocab.stoi))
+            if unplaced:
+                quoted = ", ".join(_quote(w) for w in unplaced)
+                return CoverageError(
+                    f"cannot translate {shown}: could not place {quoted}: "
+                    f"{'it is' if len(unplaced) == 1 else 'they are'} not among the world's "
+                    f"places ({_quote(', '.join(props))})",
+                    unplaced,
+                )
+        return None
+
+    def _finish(self, sentence: str, ex: Example, toks: list[str]) -> Translation:
+        """A decoded (lifted) output as a translation: grounded, composed, read back."""
+        lifted_formula = " ".join(toks)
+        if self.config.target == "sketch":
+            sketch = parse_sketch(toks).substitute(ex.referents)
+            return Translation(
+                sentence,
+                sketch.formula_text(),
+                " ".join(ex.source),
+                lifted_formula,
+                ex.referents,
+                sketch=str(sketch),
+                understood_as=verbalise(sketch),
+            )
+        try:
+            formula = ground(toks, ex.referents)
+        except IndexError:  # unconstrained decoding may name a missing #k
+            formula = lifted_formula
+        return Translation(
+            sentence,
+            formula,
+            " ".join(ex.source),
+            lifted_formula,
+            ex.referents,
+            understood_as=read_back(formula),
+        )
 
     def translate_many(
         self,
@@ -261,24 +364,27 @@ class Translator:
         """
         props = tuple(lexicon(propositions).propositions)
         prop_set = frozenset(props)
-        examples = []
-        for s in sentences:
-            if not isinstance(s, str) or not words(s):
-                raise TranslationError(f"cannot translate {s!r}: the command is empty")
+        results: list[Translation | None] = [None] * len(sentences)
+        todo: list[tuple[int, Example]] = []
+        for i, s in enumerate(sentences):
+            if not isinstance(s, str):
+                raise TranslationError(f"cannot translate {s!r}: the command is not a string")
             ex = self.example(s, props)
-            if self.config.lifted and not ex.referents and strict:
-                raise TranslationError(
-                    f"cannot translate {s!r}: it names none of the world's places "
-                    f"({', '.join(props)})"
+            error = self._refusal(s, ex, props, strict)
+            if error is not None:
+                if strict:
+                    raise error
+                results[i] = Translation(
+                    s, "", " ".join(ex.source), None, ex.referents, refusal=str(error)
                 )
-            examples.append(ex)
-        results: list[Translation] = []
+                continue
+            todo.append((i, ex))
         self.network.eval()
-        for start in range(0, len(examples), batch_size):
-            chunk = examples[start : start + batch_size]
-            src, lengths = self.encode_sources([ex.source for ex in chunk])
+        for start in range(0, len(todo), batch_size):
+            chunk = todo[start : start + batch_size]
+            src, lengths = self.encode_sources([ex.source for _, ex in chunk])
             grammar = self.grammar if self.config.constrained else None
-            allowed = [self._allowed_atoms(ex, prop_set) for ex in chunk]
+            allowed = [self._allowed_atoms(ex, prop_set) for _, ex in chunk]
             with torch.inference_mode():
                 decoded = self.network.greedy(
                     src,
@@ -288,24 +394,16 @@ class Translator:
                     grammar=grammar,
                     referents=allowed,
                 )
-            for offset, ids in enumerate(decoded):
-                ex = chunk[offset]
+            for (i, ex), ids in zip(chunk, decoded, strict=True):
                 toks = [t for t in self.target_vocab.decode(ids) if t not in (BOS, EOS)]
-                sentence = sentences[start + offset]
                 if self.config.lifted:
-                    lifted_formula = " ".join(toks)
-                    try:
-                        formula = ground(toks, ex.referents)
-                    except IndexError:  # unconstrained decoding may name a missing #k
-                        formula = lifted_formula
-                    results.append(
-                        Translation(
-                            sentence, formula, " ".join(ex.source), lifted_formula, ex.referents
-                        )
-                    )
+                    results[i] = self._finish(sentences[i], ex, toks)
                 else:
-                    results.append(Translation(sentence, " ".join(toks)))
-        return results
+                    formula = " ".join(toks)
+                    results[i] = Translation(
+                        sentences[i], formula, understood_as=read_back(formula)
+                    )
+        return [r for r in results if r is not None]
 
     def translate(self, sentence: str, *, propositions: Iterable[str] | None = None) -> Translation:
         """Translate one command.
