@@ -1462,6 +1462,9 @@ NEVER_IMP: tuple[str, ...] = (
 )
 #: A never constraint attached after the steps.
 NEVER_GER: tuple[str, ...] = (
+    "; never {enter} {No}",
+    "; {not_enter} {No}",
+    "; never enter {No}",
     " but not {No}",
     ", but not through {No}",
     ", but stay out of {Na} the whole time",
@@ -1599,6 +1602,8 @@ ALWAYS_IMP: tuple[str, ...] = (
 )
 #: An invariant attached after the steps.
 ALWAYS_GER: tuple[str, ...] = (
+    "; stay {P} {V} {always_adv}",
+    "; stay in {V} the whole time",
     ", only {P} {V}",
     " {P} {V} only",
     ", remaining {P} {V}",

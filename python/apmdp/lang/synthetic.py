@@ -257,7 +257,7 @@ _WORD_WEIGHT = {
 _FLOOR_WORDS = frozenset({"floor", "level", "storey", "story"})
 _ROOM_WORDS = frozenset({"room", "area", "zone", "region"})
 _PREP = {
-    "floor": ("on", "on", "on", "within"),
+    "floor": ("on", "on", "on", "on", "within", "in"),
     "room": ("in", "in", "inside", "within"),
     "landmark": ("at", "at", "near"),
     "other": ("in", "at"),
@@ -340,17 +340,15 @@ class _World:
                     text2 = f"the {ellipsis[a][1]} or {ellipsis[b][1]} {cls_}"
                     if lex.lift(text).referents == (a, b) == lex.lift(text2).referents:
                         pairs.add((a, b))
-        return cls(
-            tuple(options), options, cum, kind, ellipsis, frozenset(pairs), lex, clean_words={}
-        )
+        return cls(tuple(options), options, cum, kind, ellipsis, frozenset(pairs), lex)
 
     def clean(self, word: str) -> bool:
         """Whether a (misspelt) word lifts to itself and to no place."""
         ok = self.clean_words.get(word)
         if ok is None:
             lifted = self.lexicon.lift(word)
-            ok = self.clean_words[word] = lifted.tokens == tuple(w for w in lifted.words)
-            ok = ok and not lifted.referents
+            ok = lifted.tokens == lifted.words and not lifted.referents
+            self.clean_words[word] = ok
         return ok
 
 
@@ -815,7 +813,7 @@ class _Realiser:
         return _fill(self.r, "{reach}", {}) + " " + self._x(u)
 
     def _any_args(self, u: _Unit) -> dict[str, str]:
-        parts = [self.alts(m, either=1.0) for m in u.members]
+        parts = [self.alts(m, either=0.65) for m in u.members]
         flat = all(len(m) == 1 for m in u.members)
         args = {"L": self.conj(parts, atoms=[m[0] for m in u.members] if flat else None)}
         if flat and len(parts) == 2:
@@ -1219,6 +1217,18 @@ def generate_sketches(
     Returns:
         The pairs; ``formula`` is the grounded sketch text (see :mod:`apmdp.lang.sketch`),
         e.g. ``go red_room go blue_room never green_room``.
+
+    The sampling distribution: one pair in ten is one of the five shapes of
+    :func:`generate` (with all its phrasings, mapped to sketches: ``go a``; ``go a go b``;
+    ``shun a go b``; ``go a never b``; ``go a always b``, constraints where mentioned).
+    The others name 1-6 distinct places (weights .12 .20 .22 .19 .14 .13, capped by the
+    number of propositions): with probability .4 one to three of them are never entered
+    (one item, or two items mentioned apart), .25 one invariant (a floor mostly, two
+    places rarely), .1 an origin; the rest make up to five steps, each a go (one place,
+    or a choice of 2-3), an any-order group of 2-4 (never two groups in a row), or a
+    hold/shun waiting for a go step, with now and then a revisit of an earlier place and
+    in .15 a settle as the last step. Goals and places avoided are rooms and landmarks
+    mostly; invariants and places held, floors mostly.
 
     Raises:
         ValueError: no proposition given has a referring expression.
