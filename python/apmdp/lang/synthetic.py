@@ -594,6 +594,8 @@ class _Seg:
         verb: it starts with a verb (a "first" may go before it).
         np: it is a noun phrase that continues a connective ("then B").
         go: it is one go step (so "once you're there" may follow).
+        bare: it is an any-order group written "A and B" with no order words, so no
+            "and then" may follow (it would read as a list in order).
     """
 
     text: str
@@ -602,11 +604,15 @@ class _Seg:
     verb: bool = True
     np: bool = False
     go: bool = False
+    bare: bool = False
 
 
 # "first" right before a place phrase would merge with it ("first landmark 3", "first,
 # the second floor" read as the first landmark, the first floor): such texts are redrawn.
 _ORDINAL_BEFORE_PLACE = re.compile("\\bfirst(?: \x01(?!the )| ?(?:,|/| and| or) \x01)")
+_BARE_ANY = frozenset(
+    ("{visit} {L}", "{visit} {L} at some point", "make sure you {visit} {L}", "each of {L}")
+)
 _BREAKS = (". then", ". after that,", ". next,", "; after that,", ". afterwards,", "; then")
 _BREAKS_NP = (". then", "; then", ". after that,", ". next,")
 _QUESTION_LEADS = frozenset({"can you", "could you", "could you please", "would you"})
@@ -642,6 +648,8 @@ class _Realiser:
         self.r = r
         self.w = world
         self.terse = False
+        # whether the last any-order group was written as a bare "A and B" (no order words)
+        self.bare = False
 
     # -- places ------------------------------------------------------------------------
     def place(self, name: str) -> str:
@@ -772,7 +780,10 @@ class _Realiser:
         if u.kind == "settle":
             return _fill(r, r.pick(ph.SETTLE_IMP), {"X": self._x(u)})
         if u.kind == "any":
-            return _fill(r, _choose(r, ph.ANY_IMP, self._any_args(u)), self._any_args(u))
+            args = self._any_args(u)
+            t = _choose(r, ph.ANY_IMP, args)
+            self.bare = t in _BARE_ANY
+            return _fill(r, t, args)
         return self._until(u)
 
     def np(self, u: _Unit) -> str:
@@ -786,7 +797,9 @@ class _Realiser:
         if u.kind == "settle":
             return _fill(r, r.pick(ph.SETTLE_NP), {"X": self._x(u)})
         args = self._any_args(u)
-        return _fill(r, _choose(r, ph.ANY_NP, args), args)
+        t = _choose(r, ph.ANY_NP, args)
+        self.bare = t in _BARE_ANY
+        return _fill(r, t, args)
 
     def ger(self, u: _Unit) -> str:
         r = self.r
@@ -873,11 +886,13 @@ class _Realiser:
                     i += size + 1
                     continue
             go = u.kind == "go"
+            self.bare = False
             if not first and u.kind in ("go", "settle", "any") and r.chance(0.35):
                 segs.append(_Seg(self.np(u), 1, verb=False, np=True, go=go))
             else:
                 text = self.imp(u, first=first, more=n > 1, last=i == n - 1)
                 segs.append(_Seg(text, 1, go=go))
+            segs[-1].bare = self.bare
             i += 1
         return segs
 
@@ -1063,7 +1078,7 @@ class _Realiser:
                 g.pos = bounds[si]
                 gap += self.glob(g, "mid")
             last = si == len(segs) - 1 and len(segs) > 1
-            if prev.closed:
+            if prev.closed or prev.bare:
                 conn = r.pick(_BREAKS_NP if seg.np else _BREAKS)
             elif seg.np:
                 conn = _fill(r, "{finally_np}" if last and r.chance(0.3) else "{then_np}", {})
