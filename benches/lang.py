@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from apmdp._fileio import atomic_write_text
-from apmdp.lang import DEFAULT_MODEL, load_model
+from apmdp.lang import DEFAULT_MODEL, SHIPPED_PAIRS, load_model
 from apmdp.lang.corpus import Pair, read_corpus, read_tagged_pairs
 from apmdp.lang.evaluate import (
     EvalResult,
@@ -40,7 +40,7 @@ from apmdp.lang.evaluate import (
     template,
 )
 from apmdp.lang.report import PROBES, order_class, write_report
-from apmdp.lang.train import PRESETS, train
+from apmdp.lang.train import PRESETS, synthetic_pairs, train
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("APMDP_SHARED", ROOT.parent / "shared"))
@@ -159,8 +159,6 @@ DEV_FILES = {
     "dev-a": ROOT / "benches" / "data" / "lang_dev_a.tsv",
     "dev-b": ROOT / "benches" / "data" / "lang_dev_b.tsv",
 }
-#: Synthetic training pairs for the "synthetic:PRESET" models (the shipped recipe's size).
-SYNTHETIC_PAIRS = 60000
 _TRAINED: dict[tuple[str, int], Any] = {}
 
 
@@ -168,9 +166,7 @@ def synthetic_model(preset: str, seed: int, quiet: bool) -> Any:
     """A preset trained on the synthetic grammar (once per run and seed)."""
     key = (preset, seed)
     if key not in _TRAINED:
-        from apmdp.lang.synthetic import generate_sketches
-
-        pairs = generate_sketches(SYNTHETIC_PAIRS, seed=seed)
+        pairs = synthetic_pairs(PRESETS[preset], SHIPPED_PAIRS, seed=seed)
         _TRAINED[key] = train(pairs, preset=PRESETS[preset], seed=seed, progress=not quiet)
     return _TRAINED[key]
 

@@ -84,3 +84,27 @@ def test_translate_and_errors(model: Path, capsys) -> None:
     assert "names none of the world's places" in capsys.readouterr().err
     assert main(["translate", "go to x", "--model", str(model) + ".missing"]) == 2
     assert "cannot read checkpoint" in capsys.readouterr().err
+
+
+def test_translate_reads_back_and_refuses_what_it_cannot_place(model: Path, capsys) -> None:
+    assert main(["translate", "go to the red room", "--model", str(model)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert (
+        "red_room" in lines[0] and lines[1].startswith("  understood: ") and "red_room" in lines[1]
+    )
+    assert (
+        main(["translate", "go to the red room and then the kitchen", "--model", str(model)]) == 1
+    )
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("apmdp: refused: ") and "'kitchen'" in err[0]
+
+
+def test_plan_refuses_a_command_it_cannot_cover(model: Path, capsys) -> None:
+    command = "go to landmark 1 then landmark 7"
+    assert main(["plan", command, "--model", str(model), "--json"]) == 1
+    captured = capsys.readouterr()
+    assert captured.out == ""  # nothing planned, no document for a task that was not understood
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and "'landmark 7'" in err[0]

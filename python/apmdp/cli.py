@@ -99,8 +99,7 @@ def _cmd_lang_train(args: argparse.Namespace) -> int:
     require_torch()
     from apmdp.lang.checkpoint import save_checkpoint
     from apmdp.lang.corpus import read_corpus
-    from apmdp.lang.synthetic import generate
-    from apmdp.lang.train import PRESETS, with_epochs
+    from apmdp.lang.train import PRESETS, synthetic_pairs, with_epochs
     from apmdp.lang.train import train as run_train
 
     preset = PRESETS[args.preset]
@@ -108,7 +107,7 @@ def _cmd_lang_train(args: argparse.Namespace) -> int:
         preset = with_epochs(preset, args.epochs)
     props = _propositions(args.propositions)
     if args.synthetic:
-        pairs = generate(args.synthetic_size, propositions=props, seed=args.seed)
+        pairs = synthetic_pairs(preset, args.synthetic_size, propositions=props, seed=args.seed)
         data = {"data": "synthetic", "synthetic_size": args.synthetic_size}
     else:
         pairs = read_corpus(args.corpus, augmented=not args.original, gold=args.gold)
@@ -194,6 +193,8 @@ def register_lang(sub: Subparsers) -> None:
     Args:
         sub: the subparsers of the ``apmdp`` parser.
     """
+    from apmdp.lang import SHIPPED_PAIRS
+
     lang = sub.add_parser("lang", help="language grounding: train and evaluate models")
     lsub = lang.add_subparsers(dest="lang_command", required=True, metavar="COMMAND")
 
@@ -202,11 +203,17 @@ def register_lang(sub: Subparsers) -> None:
     src.add_argument("--corpus", type=Path, help="corpus folder (line-aligned files)")
     src.add_argument("--synthetic", action="store_true", help="train on the synthetic grammar")
     t.add_argument("--out", type=Path, required=True, help="checkpoint to write")
-    t.add_argument("--preset", choices=["lifted", "baseline"], default="lifted")
+    t.add_argument(
+        "--preset",
+        choices=["sketch", "ltl-coverage", "lifted", "baseline"],
+        default="sketch",
+        help="sketch (the shipped recipe), ltl-coverage (the compared approach), lifted "
+        "(lifted LTL, the earlier model), baseline (the paper's)",
+    )
     t.add_argument("--gold", choices=["intent", "written"], default="intent")
     t.add_argument("--original", action="store_true", help="the original, not augmented, files")
     t.add_argument("--epochs", type=float, help="override the preset's epochs")
-    t.add_argument("--synthetic-size", type=int, default=8000, help="synthetic pairs")
+    t.add_argument("--synthetic-size", type=int, default=SHIPPED_PAIRS, help="synthetic pairs")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_propositions(t)

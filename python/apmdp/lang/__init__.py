@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 __all__ = [
     "CORPUS_PROPOSITIONS",
     "DEFAULT_MODEL",
+    "SHIPPED_PAIRS",
     "Lexicon",
     "Pair",
     "ground",
@@ -50,6 +51,9 @@ __all__ = [
 
 #: The shipped model, trained on the synthetic grammar only.
 DEFAULT_MODEL = Path(__file__).resolve().parent / "data" / "default.pt"
+#: The shipped model's recipe: ``apmdp lang train --synthetic --preset sketch --seed 0`` on
+#: this many synthetic pairs (the defaults of ``apmdp lang train``).
+SHIPPED_PAIRS = 60000
 
 
 @lru_cache(maxsize=4)

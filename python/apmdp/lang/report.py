@@ -113,6 +113,46 @@ def render_markdown(jobs: Sequence[dict[str, Any]]) -> str:
             f"| {_pct(j.get('unambiguous', {}).get('semantic'))} "
             f"| {_pct(w['exact'])} | {_pct(w['semantic'])} | {j.get('train_seconds_mean', 0):.0f} |"
         )
+    lines += [
+        "",
+        "## Coverage, refusals and speed",
+        "",
+        "A *coverage violation* is a formula that leaves out a place the command names, with "
+        'no role that explains it (only the origin of "from A to B" may stay out). A '
+        "*refusal* is a command the model will not translate because part of it cannot be "
+        "represented (a place the world lacks, too many places, too long): it is scored as "
+        "wrong, and `apmdp plan` plans nothing for it. Translation time is the median over "
+        "the job's first 200 commands, one command per call, on a warm model.",
+        "",
+        "| job | data | n | semantic (intent) | refusals | coverage violations | ms / command |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for j in jobs:
+        i = j["intent"]
+        ms = j.get("translate_ms_median")
+        lines.append(
+            f"| {j['name']} | {j.get('data', 'corpus')} | {i['n']} | {_pct(i['semantic'])} "
+            f"| {i.get('refusals', '-')} | {i.get('coverage_violations', '-')} "
+            f"| {'-' if ms is None else f'{ms:.1f}'} |"
+        )
+    tagged = [j for j in jobs if j.get("by_tag")]
+    if tagged:
+        tags = sorted(
+            {t for j in tagged for t in j["by_tag"]}, key=lambda t: (t.startswith("n="), t)
+        )
+        lines += [
+            "",
+            "## Hand-written compositional sets, by kind (semantic accuracy; n in brackets)",
+            "",
+            "| job | " + " | ".join(tags) + " |",
+            "| --- |" + " ---: |" * len(tags),
+        ]
+        for j in tagged:
+            cells = []
+            for t in tags:
+                got = j["by_tag"].get(t)
+                cells.append("-" if got is None else f"{_pct(got['semantic'])} ({got['n']})")
+            lines.append(f"| {j['name']} | " + " | ".join(cells) + " |")
     lines += ["", "## Word order (semantic accuracy, intent gold)", ""]
     lines += [
         "| job | in-order | reversed | unlifted | probes |",

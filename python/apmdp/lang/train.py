@@ -24,7 +24,7 @@ from apmdp.errors import ApmdpError, CorpusError
 from apmdp.lang.corpus import Pair
 from apmdp.lang.lifting import is_placeholder, placeholder
 from apmdp.lang.model import ModelConfig
-from apmdp.lang.sketch import KINDS, from_formula
+from apmdp.lang.sketch import KINDS, from_formula, parse_sketch
 from apmdp.lang.tokens import Vocab
 from apmdp.lang.translator import Translator, lexicon, make_example, make_target
 
@@ -38,6 +38,7 @@ __all__ = [
     "TrainConfig",
     "as_sketch",
     "seed_int",
+    "synthetic_pairs",
     "train",
     "with_epochs",
 ]
@@ -292,6 +293,40 @@ def _pad(seqs: Sequence[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
     for i, s in enumerate(seqs):
         out[i, : lengths[i]] = s[: lengths[i]]
     return out, lengths
+
+
+def synthetic_pairs(
+    preset: Preset,
+    n: int,
+    *,
+    propositions: Iterable[str] | None = None,
+    seed: int | np.random.Generator | None = 0,
+) -> list[Pair]:
+    """Training pairs from the synthetic grammar, in the form a preset learns.
+
+    Sketch models learn the sketches of :func:`apmdp.lang.synthetic.generate_sketches`; the
+    ``ltl-coverage`` model learns the same commands with the composed formulas; the
+    earlier presets (``lifted``, ``baseline``) keep the five-template grammar.
+
+    Args:
+        preset: the preset to train.
+        n: the number of pairs.
+        propositions: the names to refer to (default: the corpus' twelve).
+        seed: the random source.
+
+    Returns:
+        The pairs.
+    """
+    from apmdp.lang.synthetic import generate, generate_sketches
+
+    if preset.model.target == "sketch":
+        return generate_sketches(n, seed=seed, propositions=propositions)
+    if preset.model.coverage:
+        return [
+            Pair(p.sentence, parse_sketch(p.formula).formula_text())
+            for p in generate_sketches(n, seed=seed, propositions=propositions)
+        ]
+    return generate(n, propositions=propositions, seed=seed)
 
 
 def as_sketch(formula: str, referents: Sequence[str]) -> str | None:
