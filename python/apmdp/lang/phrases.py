@@ -520,7 +520,6 @@ WORDS: dict[str, tuple[str, ...]] = {
         "go straight to",
         "navigate your way to",
         "travel over to",
-        "return to",
     ),
     "go_first": (
         "take me to",
@@ -1818,6 +1817,7 @@ CLAUSE_FIRST: frozenset[str] = frozenset(
         "don't",
         "take",
         "bring",
+        "make",
     }
 )
 #: Misspellings of common words (typos are never made in place phrases).

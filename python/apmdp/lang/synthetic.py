@@ -935,7 +935,8 @@ class _Realiser:
         # later in a sentence, only the lists that continue it ("... then visit A, B and C")
         template = r.pick(ph.LIST_T if first else ph.LIST_T[:6])
         text = _fill(r, template, {"Q": q + tail})
-        return _Seg(text, len(units), verb=not template.startswith(("{Q}", "the", "your")))
+        bare = template == "{Q}"
+        return _Seg(text, len(units), verb=not template.startswith(("{Q}", "the", "your")), np=bare)
 
     def _pair(self, early: list[_Unit], late: _Unit) -> _Seg:
         """The later step named with the earlier one(s): after, before, but first, via."""
@@ -950,7 +951,7 @@ class _Realiser:
             if go_only:
                 args["UN"] = self.np(e)
         else:
-            conn = r.pick((" and then ", ", then ", " and after that "))
+            conn = r.pick((" and then ", " and after that "))
             args["UI"] = self.imp(early[0]) + conn + self.np(early[1])
             args["UG"] = self.ger(early[0]) + conn + self.np(early[1])
             args["UP"] = self.perf(early[0]) + conn + self.np(early[1])
@@ -981,8 +982,9 @@ class _Realiser:
             return _Seg(text, len(early) + 1, verb=not t.startswith("through"))
         table = (ph.PAIR_AFTER, ph.PAIR_AFTER_NP, ph.PAIR_BEFORE, ph.PAIR_FIRST)[kind]
         t = _choose(r, table, args)
-        if settle and kind == 0 and t.startswith("{VI}"):
-            # "go to B and stay there after A" would read as staying after A
+        if kind in (0, 1) and (settle or len(early) > 1) and t.startswith(("{VI}", "{VN}")):
+            # "go to C and stay there after A" reads as staying after A, and "go to C
+            # after A, then B" as C before B: the earlier steps go first
             t = r.pick(_AFTER_U_FIRST)
         last_slot = _parts(t)[-2] if len(_parts(t)) > 1 else ""
         closed = last_slot.startswith("U") and not _parts(t)[-1].strip(" ,.")
