@@ -303,7 +303,7 @@ def task_automaton(
     """The planning automaton of a formula over the world's letters.
 
     Args:
-        world: The world.
+        world: The world, or None for every set of the formula's propositions.
         formula: The task (LTL text).
         max_states: The translation's state budget (default: ``DEFAULT_MAX_STATES``).
         time_limit: Its time budget in seconds (default: ``DEFAULT_TIME_LIMIT``).
@@ -314,9 +314,11 @@ def task_automaton(
     from apmdp import ltl
 
     f = ltl.parse(formula)
-    props = sorted(f.propositions)
-    world.check_propositions(props)
-    letters, _ = world.letters(props)
+    letters = None
+    if world is not None:
+        props = sorted(f.propositions)
+        world.check_propositions(props)
+        letters, _ = world.letters(props)
     return ltl.to_automaton(
         f,
         letters,

@@ -12,17 +12,21 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
+from apmdp._messages import one_line
 from apmdp.cli_plan import (
     Output,
+    add_budget_arguments,
     automaton_summary,
     resolve_world,
     task_automaton,
     world_summary,
     write_outputs,
 )
+from apmdp.errors import AutomatonTooLargeError
 
 __all__ = ["register_automaton", "register_world"]
 
@@ -125,11 +129,20 @@ def _cmd_automaton(args: argparse.Namespace) -> int:
     from apmdp._fileio import atomic_write_text
 
     formula = ltl.parse(args.formula)
-    if args.world is not None:
-        aut = task_automaton(resolve_world(args.world), str(formula))
-    else:
-        aut = ltl.to_automaton(formula)
-    doc = {"formula": str(formula), "world": args.world, **automaton_summary(aut)}
+    budget = {"max_states": args.max_states, "time_limit": args.time_limit}
+    try:
+        if args.world is not None:
+            aut = task_automaton(resolve_world(args.world), str(formula), **budget)
+        else:
+            aut = task_automaton(None, str(formula), **budget)
+    except AutomatonTooLargeError as exc:  # a budget, not bad input: exit 1
+        if args.json:
+            doc = {"formula": str(formula), "world": args.world, "status": "budget"}
+            print(json.dumps({**doc, "note": str(exc)}, indent=1))
+        print(f"apmdp: budget: {one_line(str(exc))}", file=sys.stderr)
+        return 1
+    doc = {"formula": str(formula), "world": args.world, "status": "built"}
+    doc.update(automaton_summary(aut))
     doc["unsupported"] = aut.unsupported_reason
     outputs: list[Output] = []
     if args.png:
@@ -181,4 +194,5 @@ def register_automaton(sub: Subparsers) -> None:
     p.add_argument("--png", type=Path, metavar="FILE", help="draw it with its guards")
     p.add_argument("--dot", type=Path, metavar="FILE", help="write Graphviz DOT ('-': stdout)")
     p.add_argument("--json", action="store_true", help="print states, edges and guards as JSON")
+    add_budget_arguments(p)
     p.set_defaults(func=_cmd_automaton)

@@ -105,8 +105,32 @@ def _all_primes(on_codes: list[int], off_codes: list[int], full: int) -> list[_C
     for m in on_codes:
         family = _minimal_sets({(m ^ o) & full for o in off_codes})
         work += len(family) * len(family)
-        hitting = [0]
+        # Bits in every set are each a hitting set alone, and no other minimal hitting set
+        # holds them: take them out first (with exclusive names, such as rooms or cells,
+        # every set is {m's name, the off-letter's name}, and this is all the work).
+        common = full
         for d in family:
+            common &= d
+        bits = common
+        while bits:
+            bit = bits & -bits
+            bits ^= bit
+            primes.add((bit, m & bit))
+        if common:
+            rest = [d & ~common for d in family]
+            if not all(rest):
+                continue  # some set lies inside the common bits: no other hitting set
+            family = _minimal_sets(set(rest))
+        # A set of one bit forces that bit into every hitting set (and, the sets being
+        # minimal, no other set holds it).
+        forced = 0
+        for d in family:
+            if not d & (d - 1):
+                forced |= d
+        hitting = [forced]
+        for d in family:
+            if d & forced:
+                continue
             grown: set[int] = set()
             for h in hitting:
                 if h & d:

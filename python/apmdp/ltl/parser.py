@@ -178,11 +178,15 @@ class _Parser:
             prec, right_assoc = _BIN[value]
             if prec < min_prec:
                 break
-            if value not in ("&", "|") and not right_assoc:
-                # A left-associative chain that does not flatten (``a xor b xor c``)
-                # nests one level deeper at each operator, like a parenthesis.
-                self.enter()
-                entered += 1
+            if value == "xor":
+                # ``a xor b xor c`` is left-associative and does not flatten: the tree
+                # nests one level deeper at each operator. It counts as the three levels
+                # its printed form ``!(.. <-> ..)`` nests (``!``, the parenthesis, the
+                # right operand), so that every formula the parser accepts prints as
+                # text it accepts.
+                for _ in range(3):
+                    self.enter()
+                entered += 3
             self.pos += 1
             right = self.expression(prec if right_assoc else prec + 1)
             if value == "&":
