@@ -114,6 +114,13 @@ def test_minimisation_checks_the_deadline() -> None:
         minimise(delta, labels)
 
 
+def test_guard_search_checks_an_active_deadline() -> None:
+    aut = to_automaton("F a & F b")
+    with running(Deadline(0.0)), pytest.raises(AutomatonTimeLimitError):
+        aut.edges()
+    assert len(aut.edges()) == 5  # nothing half-done was kept
+
+
 def test_the_deadline_is_per_thread() -> None:
     results: list[int] = []
 

@@ -12,7 +12,8 @@ proposition where the two differ), found by Berge's incremental algorithm; then 
 minimum cover by an exact search over covers of increasing size. Past the budgets
 (:data:`_PRIME_BUDGET`, :data:`_COVER_BUDGET`) the result is still exact as a guard (true
 on every on-letter, false on every off-letter) but may not be minimum: greedily expanded
-cubes, greedily covered. The work depends on the number of letters, never on 2^n.
+cubes, greedily covered. The work depends on the number of letters, never on 2^n. Under
+an active deadline (:func:`apmdp.ltl.budget.running`) the search checks it as it goes.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from collections.abc import Callable, Collection, Sequence
 from itertools import combinations
 from math import comb
 
+from apmdp.ltl.budget import tick
 from apmdp.ltl.formula import FALSE, TRUE, And, Formula, Not, Or, prop
 
 __all__ = ["minimal_dnf"]
@@ -103,6 +105,7 @@ def _all_primes(on_codes: list[int], off_codes: list[int], full: int) -> list[_C
     work = 0
     primes: set[_Cube] = set()
     for m in on_codes:
+        tick()
         family = _minimal_sets({(m ^ o) & full for o in off_codes})
         work += len(family) * len(family)
         # Bits in every set are each a hitting set alone, and no other minimal hitting set
@@ -202,6 +205,7 @@ def _minimum_cover(primes: list[_Cube], on_codes: list[int]) -> list[_Cube]:
     for k in range(1, len(best_cover) - len(base) + 1):
         if comb(len(candidates), k) > _COVER_BUDGET:
             break
+        tick()
         found: list[list[_Cube]] = []
         for extra in combinations(candidates, k):
             got = 0
