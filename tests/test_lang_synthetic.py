@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import re
 from collections import Counter
 
 import numpy as np
 import pytest
 
-from apmdp.lang.lifting import Lexicon
+from apmdp.lang.lifting import CORPUS_PROPOSITIONS, Lexicon
 from apmdp.lang.sketch import GLOBAL_KINDS, KINDS, STEP_KINDS, Sketch, parse_sketch
 from apmdp.lang.synthetic import generate, generate_sketches
 from apmdp.ltl import parse
@@ -176,8 +177,8 @@ def test_every_phrase_names_its_places() -> None:
         "PAIR_VIA_END": (("{UN}", "{UG}"), ("{VN}",)),
         "LIST_T": (("{Q}",),),
         "NEVER_IMP": (("{Na}", "{No}"),),
-        "NEVER_GER": (("{Na}", "{No}"),),
-        "NEVER_PRE": (("{Na}", "{No}"),),
+        "NEVER_GER": (("{Na}", "{No}", "{Nn}", "{Nb}", "{N1}"),),
+        "NEVER_PRE": (("{Na}", "{No}", "{Nn}", "{Nb}"),),
         "NEVER_MID": (("{Na}", "{No}"),),
         "ALWAYS_IMP": (("{V}",),),
         "ALWAYS_GER": (("{V}",),),
@@ -195,3 +196,142 @@ def test_every_phrase_names_its_places() -> None:
         for entry in entries:
             # word lists hold no place slots (except the revisit form "go to {Xb} again")
             assert "{X" not in entry or entry == "go to {Xb} again", (key, entry)
+
+
+# -- the extra kinds of phrasing (error analysis of a first model) ------------------------
+_CASUAL = re.compile(r"\b(dont|doesnt|cant|isnt|thru|teh|pls|plz|u|ur|b4|n|goto|than|thn)\b|w/o|&")
+
+
+def _share(pred) -> float:
+    return sum(bool(pred(p, s)) for p, s in zip(PAIRS, SKETCHES, strict=True)) / len(PAIRS)
+
+
+def test_casual_typing_appears_in_a_modest_share() -> None:
+    share = _share(lambda p, s: _CASUAL.search(p.sentence))
+    assert 0.1 < share < 0.45, share
+    for word in ("dont", "thru", "teh", "pls", "u", "b4", "w/o", "goto", "than"):
+        assert any(
+            re.search(rf"(?<![\w/]){re.escape(word)}(?![\w/])", p.sentence) for p in PAIRS
+        ), word
+
+
+def test_casual_typing_never_touches_place_phrases() -> None:
+    from apmdp.lang.synthetic import _Rand, _Realiser, _World
+
+    world = _World.build(CORPUS_PROPOSITIONS)
+    real = _Realiser(_Rand(np.random.default_rng(0)), world)
+    for _ in range(200):
+        places = [real.place(a) for a in ("red_room", "first_floor", "landmark_2")]
+        group = real._ellipsis(["red_room", "blue_room"], "and") or ""
+        text = (
+            f"please go to {places[0]} and then through {places[1]}, don't you {group} {places[2]}"
+        )
+        out = real._casual(text, 1.0)
+        for piece in [*places, group]:
+            assert piece in out, (piece, out)
+        assert out != text
+
+
+def _kinds_of(s: Sketch) -> str:
+    return " ".join(it.kind for it in s.items)
+
+
+def test_extra_kinds_appear() -> None:
+    def shun_return(p, s):
+        it = s.items
+        return (
+            len(it) == 3
+            and _kinds_of(s) in ("shun go go", "shun go settle")
+            and it[0].atoms == it[2].atoms
+        )
+
+    def hold_then(p, s):
+        return _kinds_of(s) in ("hold go go", "hold go settle") and "until" in p.sentence
+
+    def nested(p, s):
+        return _kinds_of(s) == "go go go" and re.search(
+            r"before (both|either|that)|is last", p.sentence
+        )
+
+    def once(p, s):
+        return re.match(r"(once|after|when) you('ve| have)? ", p.sentence) and "," not in p.sentence
+
+    def never_first(p, s):
+        return s.items[0].kind == "never" and re.search(r"(while|as|when) you ", p.sentence)
+
+    def from_via(p, s):
+        return "from" in _kinds_of(s) and re.search(r"via|through|by way of", p.sentence)
+
+    def from_via_settle(p, s):
+        return _kinds_of(s) == "from go settle" and re.search(r"via|through", p.sentence)
+
+    def release(p, s):
+        return _kinds_of(s) == "shun go" and re.search(
+            r"is fine|is ok|or stay|not through|to get to|is allowed|not via", p.sentence
+        )
+
+    def avoid_both(p, s):
+        return any(it.kind == "never" and len(it.atoms) >= 2 for it in s.items) and re.search(
+            r"\bboth\b|as well as| and (avoid|stay away)", p.sentence
+        )
+
+    def bare_negation(p, s):
+        return "never" in _kinds_of(s) and re.search(
+            r"(^|[,.;] )(no|never|not) (the )?\w+|no-go|\bskip\b|stay off|don't use", p.sentence
+        )
+
+    def raw_name(p, s):
+        return re.search(r"\b[a-z]+_[a-z0-9]+\b", p.sentence)
+
+    shares = {
+        f.__name__: _share(f)
+        for f in (
+            shun_return,
+            hold_then,
+            nested,
+            once,
+            never_first,
+            from_via,
+            from_via_settle,
+            release,
+            avoid_both,
+            bare_negation,
+            raw_name,
+        )
+    }
+    for name, share in shares.items():
+        assert 0.001 < share < 0.15, (name, shares)
+
+
+def test_extra_kinds_map_to_their_sketches() -> None:
+    from apmdp.lang import phrases as ph
+
+    for pair, sketch in zip(PAIRS, SKETCHES, strict=True):
+        s = pair.sentence
+        kinds = _kinds_of(sketch)
+        if " before both of them" in s and kinds == "go go go":
+            # "A, then B, and C before both of them": C first
+            c = sketch.items[0].atoms[0]
+            assert LEX.lift(s).referents[-1] == c, pair
+        if re.search(r"from .* via .* and stay there$", s) and "from" in kinds:
+            assert kinds.endswith("settle " + kinds.split()[-1]) or kinds.split()[-1] == "settle"
+    assert "{Nn}" in " ".join(ph.NEVER_GER) and "{Nb}" in " ".join(ph.GO_AVOID_BOTH)
+
+
+def test_extra_tables_name_their_places() -> None:
+    from apmdp.lang import phrases as ph
+
+    needs = {
+        "SHUN_RETURN": ("{A2}", "{B}"),
+        "HOLD_RETURN": ("{A2}", "{B}"),
+        "NESTED3": ("{P1}", "{P2}", "{P3}"),
+        "ONCE_NO_COMMA": ("{P1}", "{P2}"),
+        "FROM_VIA": ("{F}", "{B}", "{C}"),
+        "VIA_FROM": ("{F}", "{B}", "{C}"),
+        "SHUN_RELEASE": ("{A}", "{B}"),
+    }
+    for name, slots in needs.items():
+        for template in getattr(ph, name):
+            assert all(slot in template for slot in slots), (name, template)
+    for template in ph.NEVER_THEN_STEPS + ph.GO_AVOID_BOTH:
+        assert re.search(r"\{N[aobn12]\}", template), template

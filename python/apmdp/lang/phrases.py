@@ -7,10 +7,13 @@ slots in braces. A lower-case slot (``{go}``) is filled from :data:`WORDS` (recu
 so an entry may hold slots of its own); an upper-case slot is an argument that the
 realiser fills: ``{X}`` the places of a step, ``{L}`` an any-order list, ``{H}`` the
 places held, ``{Sa}``/``{So}`` the places shunned (listed with "and"/"or"), ``{Na}``/
-``{No}`` the places never entered, ``{V}`` the invariant, ``{F}`` the origin, ``{P}`` a
-preposition that fits the place ("on" a floor, "in" a room), ``{be}`` "is"/"are", and in
-the two-part templates ``{UI} {UG} {UP} {UN}`` the earlier part (imperative, gerund,
-perfect participle, noun phrase) and ``{VI} {VG} {VN}`` the later one.
+``{No}`` the places never entered (``{Nn}`` as "no A, no B", ``{Nb}`` "A and B" after
+"both", ``{N1}``/``{N2}`` the first and the second), ``{V}`` the invariant, ``{F}`` the
+origin, ``{P}`` a preposition that fits the place ("on" a floor, "in" a room), ``{be}``
+"is"/"are", and in the two-part templates ``{UI} {UG} {UP} {UN}`` the earlier part
+(imperative, gerund, perfect participle, noun phrase) and ``{VI} {VG} {VN}`` the later
+one. The extra shapes at the end (kinds of phrasing that a first model got wrong) name
+their own arguments; :data:`CASUAL` is the casual-typing noise layer.
 
 Every phrasing was written from general English usage for instructing robots, drones and
 assistants; none is taken from an evaluation set. Place words ("first", "red", "floor",
@@ -29,19 +32,28 @@ __all__ = [
     "ANY_IMP",
     "ANY_NP",
     "ANY_PERF",
+    "BACK_OTHER",
+    "BACK_SAME",
+    "CASUAL",
     "CLAUSE_FIRST",
     "FROM_FUSED",
     "FROM_POST",
     "FROM_PRE",
+    "FROM_VIA",
+    "GO_AVOID_BOTH",
     "HOLD_END",
     "HOLD_MID",
+    "HOLD_RETURN",
     "HOLD_VERB",
     "LIST_T",
     "MISSPELT",
+    "NESTED3",
     "NEVER_GER",
     "NEVER_IMP",
     "NEVER_MID",
     "NEVER_PRE",
+    "NEVER_THEN_STEPS",
+    "ONCE_NO_COMMA",
     "PAIR_AFTER",
     "PAIR_AFTER_NP",
     "PAIR_BEFORE",
@@ -54,8 +66,11 @@ __all__ = [
     "SETTLE_TAIL",
     "SHUN_END",
     "SHUN_MID",
+    "SHUN_RELEASE",
+    "SHUN_RETURN",
     "SHUN_VERB",
     "SLOTS",
+    "VIA_FROM",
     "WORDS",
 ]
 
@@ -1513,6 +1528,26 @@ NEVER_GER: tuple[str, ...] = (
     ", {Na} {be} off limits",
     " - {avoid} {Na}",
     " and keep clear of {Na}",
+    # bare negated phrases spliced in with a comma ({Nn}: "no A, no B")
+    ", never {No}",
+    ", not {No}",
+    ", no {No}",
+    ", {Nn}",
+    ". {Nn}",
+    "; {Nn}",
+    ", don't use {No}",
+    ", skip {Na}",
+    ", stay off {Na}",
+    ", without going through {No}",
+    ", {Na} {be} a no-go",
+    ". {Na} {be} a no-go",
+    ", never go {P} {No}",
+    ", don't touch {No}",
+    ", {Na} {be} off limits",
+    " and {avoid} {Na}",
+    " and {avoid} both {Nb}",
+    ", {avoiding} both {Nb}",
+    " and keep out of {N1} as well as {N2}",
 )
 #: A never constraint stated before the steps.
 NEVER_PRE: tuple[str, ...] = (
@@ -1542,6 +1577,24 @@ NEVER_PRE: tuple[str, ...] = (
     "stay out of {Na} and",
     "never go into {No}.",
     "with {Na} off limits,",
+    # bare negated phrases, and constraints as imperatives spliced in with a comma
+    "never {No},",
+    "never {No}.",
+    "not {No}.",
+    "no {No},",
+    "{Nn},",
+    "{Nn}.",
+    "{Nn};",
+    "don't use {No},",
+    "skip {Na},",
+    "stay off {Na},",
+    "{Na} {be} a no-go.",
+    "{Na} {be} a no-go,",
+    "never go {P} {No}.",
+    "don't touch {No},",
+    "{not_enter} {No},",
+    "{avoid} {Na},",
+    "{avoid} both {Nb},",
 )
 
 #: A never constraint between two steps (a connective follows).
@@ -1854,3 +1907,253 @@ MISSPELT: dict[str, tuple[str, ...]] = {
     "go to": ("goto", "go ot"),
     "any": ("ani",),
 }
+
+# -- casual typing (a noise layer over every phrasing) ----------------------------------
+#: Casual spellings of function words: missing apostrophes, text-speak, common slips.
+#: Applied word by word outside the place phrases (see ``_Realiser._casual``).
+CASUAL: dict[str, tuple[str, ...]] = {
+    "don't": ("dont", "dont", "dont", "don't", "dnt"),
+    "do n't": ("dont", "dont", "do nt"),
+    "do not": ("dont", "dont", "do nt"),
+    "doesn't": ("doesnt", "doesnt", "dosent"),
+    "does not": ("doesnt",),
+    "won't": ("wont",),
+    "can't": ("cant", "cant", "cnt"),
+    "cannot": ("cant", "can not", "cannt"),
+    "isn't": ("isnt",),
+    "is not": ("isnt", "aint"),
+    "aren't": ("arent",),
+    "mustn't": ("mustnt",),
+    "you're": ("youre", "ur", "your", "youre"),
+    "you've": ("youve", "uve", "you ve"),
+    "you'll": ("youll", "ull"),
+    "i'm": ("im", "im"),
+    "i'd": ("id",),
+    "let's": ("lets", "lets"),
+    "that's": ("thats",),
+    "it's": ("its",),
+    "there's": ("theres",),
+    "through": ("thru", "thru", "thru", "throuhg", "threw"),
+    "the": ("teh", "teh", "th", "tha"),
+    "please": ("pls", "plz", "pls", "plz", "plese", "pleas"),
+    "you": ("u", "u", "u", "ya", "yu"),
+    "your": ("ur", "ur", "yr", "you"),
+    "before": ("b4", "b4", "bfore", "befor"),
+    "without": ("w/o", "w/o", "w/out", "withot"),
+    "with": ("w/", "wth"),
+    "and": ("n", "&", "an", "nd", "and and"),
+    "and then": ("n then", "&then", "and than", "an then"),
+    "then": ("than", "thn", "than", "tehn", "thne"),
+    "go to": ("goto", "goto", "go too", "go ot"),
+    "going to": ("goin to", "going too"),
+    "thanks": ("thx", "thnx", "tnx", "thnks"),
+    "okay": ("ok", "k", "okey"),
+    "are": ("r",),
+    "until": ("til", "till", "untill", "untill"),
+    "after": ("aftr", "afta", "afer"),
+    "again": ("agian", "agin"),
+    "want to": ("wanna",),
+    "going": ("goin",),
+    "that": ("tht", "taht"),
+    "there": ("ther", "thre", "their"),
+    "first": ("frist", "fist", "firts"),
+    "avoid": ("aviod", "avoide"),
+    "stay": ("saty", "stya"),
+    "never": ("nevr", "nver"),
+    "because": ("cuz", "bc"),
+    "should": ("shld", "shoud"),
+}
+
+# -- extra shapes (error analysis: kinds of phrasing a first model got wrong) --------------
+#: Avoid A until B is reached, then go to A: ``{sv}`` the shun verb over ``{A}``, ``{B}``
+#: the goal, ``{A2}`` a second mention of A (at the end: a settle tail may follow).
+SHUN_RETURN: tuple[str, ...] = (
+    "{sv} until you {reach} {B}, then {go} {A2}",
+    "{sv} until you {reach} {B}, then {go} {A2}",
+    "{sv} until you've {reached} {B}, then {go} {A2}",
+    "{sv} until you've {visited} {B}, and then {go} {A2}",
+    "{sv} till you get to {B}, after that {go} {A2}",
+    "{sv} until {B}, then {go} {A2}",
+    "{sv} until you've {reached} {B}. then {go} {A2}",
+    "keep out of {A} until you've {visited} {B}, then {go} {A2}",
+    "stay out of {A} until you {reach} {B}, and after that {go} {A2}",
+    "don't {enter} {A} until you've {reached} {B}; then {go} {A2}",
+    "do not {enter} {A} before {reaching} {B}, then {go} {A2}",
+    "{go} {B} without {entering} {A} first, then {go} {A2}",
+    "{go} {B} first, {avoiding} {A} on the way, then {go} {A2}",
+    "{go} {B} before {entering} {A}, then {go} {A2}",
+    "{A} is off limits until you {reach} {B}; after that, {go} {A2}",
+    "wait to {enter} {A} until you've {reached} {B}, then {go} {A2}",
+    "{go} {B} while {avoiding} {A}, and once you're there {go} {A2}",
+    "first {go} {B} ({avoid} {A} until then), then {go} {A2}",
+)
+#: Stay in H until B is reached, then go (back) to a floor/room ``{A2}``.
+HOLD_RETURN: tuple[str, ...] = (
+    "{hv} until you {reach} {B}, then {BK} {A2}",
+    "{hv} until you {reach} {B}, then {BK} {A2}",
+    "{hv} until you've {reached} {B}; after that {BK} {A2}",
+    "{hv} till you get to {B} and then {BK} {A2}",
+    "{hv} until {B}, then {BK} {A2}",
+    "don't leave {H} until you've {reached} {B}, then {BK} {A2}",
+    "{go} {B} without leaving {H}, then {BK} {A2}",
+    "{go} {B} while staying {P} {H}, and after that {BK} {A2}",
+    "keep to {H} until you get to {B}. then {BK} {A2}",
+)
+#: Moves after a stay-until (to the same or another floor or room).
+BACK_SAME: tuple[str, ...] = (
+    "go back to",
+    "go back to",
+    "return to",
+    "head back to",
+    "come back to",
+    "get back to",
+    "go back into",
+)
+BACK_OTHER: tuple[str, ...] = (
+    "go to",
+    "go up to",
+    "go down to",
+    "go back up to",
+    "go back down to",
+    "head up to",
+    "move to",
+    "head down to",
+    "take the stairs to",
+    "go over to",
+)
+#: Three go steps reordered in words: ``{P1} {P2} {P3}`` in execution order.
+NESTED3: tuple[str, ...] = (
+    "{go} {P3}, but first {visit} {P2}, and before that {visit} {P1}",
+    "{go} {P3}, but first {visit} {P2}, and before that {visit} {P1}",
+    "{go} {P3}, but first pass through {P2}, and before that check {P1}",
+    "{go} {P3}, but before that {visit} {P2}, and even before that {visit} {P1}",
+    "{go} {P3} but {visit} {P2} first, and {P1} before that",
+    "before {P3}, {visit} {P2}; before {P2b}, {visit} {P1}",
+    "before {P3}, {visit} {P2}; before that, {visit} {P1}",
+    "before {going} {P3}, {visit} {P2}, and before {P2b}, {visit} {P1}",
+    "before you {reach} {P3} you need to {visit} {P2}, and before {P2b}, {P1}",
+    "{P3} is last, {P2} is second, {P1} comes first",
+    "{P3} last, {P2} before it, and {P1} before that",
+    "{P1} comes first, then {P2}, and {P3} is last",
+    "{go} {P3} after {P2b}, and {P2} after {P1}",
+    "{go} {P3}, but only after {P2}, which comes after {P1}",
+    "end at {P3}; before that {visit} {P2}, and start with {P1}",
+    "{go} {P3} once you've {visited} {P2}, which you {visit} after {P1}",
+    "{P2}, then {P3}, and {P1} before both of them",
+    "{P2} and then {P3}, but {P1} before both",
+    "{go} {P2}, then {P3}, but {visit} {P1} before either of them",
+    "{go} {P2} then {P3}, with {P1} before both",
+    "{visit} {P2} and then {P3}. {P1} comes before both of them",
+    "{go} {P2}{then} {P3} - but {P1} has to come before both",
+)
+#: Two go steps, the subordinate clause first with no comma.
+ONCE_NO_COMMA: tuple[str, ...] = (
+    "once you've {reached} {P1} {go} {P2}",
+    "once you've {reached} {P1} {go} {P2}",
+    "once you {reach} {P1} {go} {P2}",
+    "after you {reach} {P1} {go} {P2}",
+    "when you've {reached} {P1} {go} {P2}",
+    "after {P1} {go} {P2}",
+    "as soon as you {reach} {P1} {go} {P2}",
+    "once you're done at {P1} {go} {P2}",
+    "after {going} {P1} {go} {P2}",
+    "once {P1} is done {go} {P2}",
+)
+#: A constraint first as an imperative, then the steps (``{S}`` imperative, ``{SN}`` the
+#: places in order, ``{SW}`` the steps after "while you").
+NEVER_THEN_STEPS: tuple[str, ...] = (
+    "{not_enter} {No}, {S}",
+    "{not_enter} {No}, {S}",
+    "don't go into {No}, {S}",
+    "dont go into {No}, {S}",
+    "{avoid} {Na}, {S}",
+    "{avoid} {Na}, {S}",
+    "stay out of {Na}, {S}",
+    "never {enter} {No}, {S}",
+    "keep away from {Na} while you {SW}",
+    "{avoid} {Na} while you {SW}",
+    "stay clear of {Na} as you {SW}",
+    "{avoid} {Na} when you {SW}",
+    "make sure to {avoid} {Na} while you {SW}",
+    "{avoid} {Na}, {SN}",
+)
+#: An origin with a go step through ``{C}`` to ``{B}`` (``{F}`` the origin, ``{P}`` its
+#: preposition); at the end of the sentence a settle tail (for B) may follow.
+FROM_VIA: tuple[str, ...] = (
+    "from {F} {go} {B} via {C}",
+    "from {F} {go} {B} via {C}",
+    "from {F}, {go} {B} via {C}",
+    "from {F}, {go} {B} through {C}",
+    "starting {P} {F}, {go} {B} via {C}",
+    "starting {P} {F}, {go} {B} via {C}",
+    "starting from {F}, {go} {B} by way of {C}",
+    "start {P} {F} and {go} {B} through {C}",
+    "from {F} go through {C} to {B}",
+    "leaving {F}, {go} {B} via {C}",
+    "go from {F} to {B} via {C}",
+    "go from {F} to {B} through {C}",
+    "get from {F} to {B} via {C}",
+    "fly from {F} to {B} by way of {C}",
+    "you're {P} {F}; {go} {B} via {C}",
+    "you start {P} {F}. {go} {B} through {C}",
+    "from {F}, pass through {C} on your way to {B}",
+    "beginning {P} {F}, {go} {B} via {C}",
+)
+#: The same with the origin after the steps (no settle tail: it goes before the origin).
+VIA_FROM: tuple[str, ...] = (
+    "{go} {B} via {C}{T}, starting from {F}",
+    "{go} {B} via {C}{T}, starting {P} {F}",
+    "{go} {B} through {C}{T} - you're {P} {F} now",
+    "{go} {B} by way of {C}{S}, coming from {F}",
+    "{go} {B} via {C}{T}. you start {P} {F}",
+)
+#: Avoid B on the way to A, and B is allowed afterwards (``{B2}`` B again).
+SHUN_RELEASE: tuple[str, ...] = (
+    "{go} {A} {avoiding} {B}; once you've {reached} {A} you may {enter} {B2}",
+    "{go} {A} {avoiding} {B}; once you've {reached} it you may go to {B2}",
+    "{go} {A} {avoiding} {B}, then you can go to {B2} or stay",
+    "{go} {A} but {avoid} {B}; after that you can go to {B2} or stay there",
+    "{go} {A} while {avoiding} {B}. once there, {B2} is fine",
+    "{avoid} {B} on your way to {A}, after that {B2} is fine",
+    "{avoid} {B} on your way to {A}; after that {B2} is ok",
+    "{avoid} {B} until you get to {A}, then {B2} is allowed",
+    "{go} {A}, {avoiding} {B} until you're there; after that {B2} is ok",
+    "{go} {A} without {entering} {B}; once you're there, {B2} is no longer off limits",
+    "{go} {A}; you may {enter} {B} afterwards but not before",
+    "{go} {A}, and only then are you allowed into {B}",
+    "{go} {A} {avoiding} {B}. after you've {reached} {A}, {B2} is allowed",
+    "avoid going to {A} through {B}",
+    "avoid going to {A} through {B}",
+    "avoid getting to {A} via {B}",
+    "don't go through {B} to get to {A}",
+    "don't go through {B} to get to {A}",
+    "do not pass through {B} on the way to {A}",
+    "don't cut through {B} to reach {A}",
+    "reach {A} but not through {B}",
+    "reach {A} but not through {B}",
+    "get to {A}, but not by way of {B}",
+    "{go} {A} but not via {B}",
+    "{go} {A}, just not through {B}",
+    "don't use {B} to get to {A}",
+    "{go} {A} without cutting through {B} on the way",
+)
+#: One goal ``{X}`` and two or three places never entered (``{Nb}``: "B and C").
+GO_AVOID_BOTH: tuple[str, ...] = (
+    "{go} {X} and {avoid} {Na}",
+    "{go} {X} and {avoid} {Na}",
+    "{go} {X} and {avoid} {Na}",
+    "{go} {X} and {avoid} both {Nb}",
+    "{go} {X} but {avoid} both {Nb}",
+    "{go} {X}, {avoid} both {Nb}",
+    "{go} {X} and keep out of {N1} as well as {N2}",
+    "{go} {X} and stay away from {N1} as well as {N2}",
+    "{go} {X} and stay away from {Na}",
+    "{go} {X}, {avoiding} both {Nb}",
+    "{go} {X} while {avoiding} both {Nb}",
+    "{avoid} both {Nb} and {go} {X}",
+    "{go} {X} and don't {enter} {No}",
+    "{go} {X} and never {enter} {No}",
+    "{go} {X}; {avoid} {Na}",
+    "{go} {X} and keep clear of {Na}",
+    "{go} {X}, and {avoid} {N1} and also {N2}",
+)

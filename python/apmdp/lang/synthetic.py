@@ -34,6 +34,7 @@ from apmdp.lang import phrases as ph
 from apmdp.lang.corpus import Pair
 from apmdp.lang.lifting import CORPUS_PROPOSITIONS, NUMBER_WORDS, Lexicon, expressions
 from apmdp.lang.phrases import PHRASES, SLOTS
+from apmdp.lang.sketch import parse_sketch
 
 __all__ = ["PHRASES", "SLOTS", "TEMPLATES", "generate", "generate_sketches", "surface"]
 
@@ -240,6 +241,10 @@ def _ending_in_x(table: tuple[str, ...]) -> tuple[str, ...]:
 
 # -- the world's places -----------------------------------------------------------------
 _PLACE_OPEN, _PLACE_CLOSE = "\x01", "\x02"
+# around a phrase that names several places ("the red and blue rooms")
+_GROUP_OPEN, _GROUP_CLOSE = "\x03", "\x04"
+# the pieces of a text that are place phrases (odd positions after a split)
+_PROTECTED = re.compile("(\x03[^\x04]*\x04|\x01[^\x02]*\x02)")
 _PLURAL_HEADS = frozenset({"rooms", "floors"})
 # Relative weight of a referring expression by its words: people mostly say "floor" and
 # "room"; "storey", "region" and "floor number 2" are rarer.
@@ -295,7 +300,7 @@ class _World:
                 lifted = lex.lift(text)
                 if lifted.referents != (name,) or lifted.tokens != ("#0",):
                     continue
-                w = 0.15 if "_" in text else 1.0
+                w = 0.3 if "_" in text else 1.0
                 for word in e:
                     w *= _WORD_WEIGHT.get(word, 1.0)
                 if len(e) == 1 and "_" not in text:
@@ -609,7 +614,7 @@ class _Seg:
 
 # "first" right before a place phrase would merge with it ("first landmark 3", "first,
 # the second floor" read as the first landmark, the first floor): such texts are redrawn.
-_ORDINAL_BEFORE_PLACE = re.compile("\\bfirst(?: \x01(?!the )| ?(?:,|/| and| or) \x01)")
+_ORDINAL_BEFORE_PLACE = re.compile("\\bfirst(?: \x03?\x01(?!the )| ?(?:,|/| and| or) \x03?\x01)")
 _BARE_ANY = frozenset(
     ("{visit} {L}", "{visit} {L} at some point", "make sure you {visit} {L}", "each of {L}")
 )
@@ -618,6 +623,11 @@ _BREAKS_NP = (". then", "; then", ". after that,", ". next,")
 _QUESTION_LEADS = frozenset({"can you", "could you", "could you please", "would you"})
 _MISSPELT_RE = re.compile(r"\b(" + "|".join(re.escape(w) for w in ph.MISSPELT) + r")\b")
 _WORD_RE = re.compile(r"[a-z]{4,}")
+_CASUAL_RE = re.compile(
+    r"(?<![\w'])("
+    + "|".join(re.escape(w) for w in sorted(ph.CASUAL, key=len, reverse=True))
+    + r")(?![\w'])"
+)
 _TIDY = (
     (" ,", ","),
     (" .", "."),
@@ -657,7 +667,8 @@ class _Realiser:
         opts = w.options[name]
         cum = w.cum[name]
         text, article = opts[min(bisect_right(cum, r.u() * cum[-1]), len(cum) - 1)]
-        if not self.terse and ((article and r.u() < 0.85) or (" " not in text and r.u() < 0.5)):
+        bare = 0.1 if "_" in text else 0.5  # a raw name ("red_room") mostly without "the"
+        if not self.terse and ((article and r.u() < 0.85) or (" " not in text and r.u() < bare)):
             text = "the " + text
         return _PLACE_OPEN + text + _PLACE_CLOSE
 
@@ -676,7 +687,8 @@ class _Realiser:
         last = f"{mods[-1]} {head}"
         body = ", ".join(_PLACE_OPEN + m + _PLACE_CLOSE for m in mods[:-1])
         the = "" if self.terse else "the "
-        return f"{the}{body} {word} {_PLACE_OPEN}{last}{_PLACE_CLOSE}"
+        # the whole ellipsis is one place phrase (casual typing leaves its words alone)
+        return f"{_GROUP_OPEN}{the}{body} {word} {_PLACE_OPEN}{last}{_PLACE_CLOSE}{_GROUP_CLOSE}"
 
     def alts(self, atoms: Sequence[str], *, either: float = 0.2) -> str:
         """The places of a choice: "A or B", "either A, B or C"."""
@@ -998,7 +1010,13 @@ class _Realiser:
             no = self.alts(g.atoms) if len(g.atoms) > 1 else na
             if len(g.atoms) > 2 and self.r.chance(0.1):
                 no = "any of " + no
-            return {"Na": na, "No": no, "be": "is" if len(g.atoms) == 1 else "are"}
+            args = {"Na": na, "No": no, "be": "is" if len(g.atoms) == 1 else "are"}
+            args["Nn"] = self.negations(g.atoms)
+            args["P"] = self.prep(g.atoms[0])
+            if len(g.atoms) == 2:
+                args["N1"], args["N2"] = (self.place(a) for a in g.atoms)
+                args["Nb"] = f"{args['N1']} and {args['N2']}"
+            return args
         if g.kind == "always":
             kind = self.w.kind[g.atoms[0]]
             other = "floor" if kind == "floor" else "room" if kind == "room" else "place"
@@ -1014,7 +1032,17 @@ class _Realiser:
         a constraint followed by another one ("avoid A. while staying on B, go to C").
         """
         table = _PRE_SENTENCES[g.kind] if where == "pre:sentence" else _GLOBAL_T[g.kind, where]
-        return _fill(self.r, self.r.pick(table), self._glob_args(g))
+        args = self._glob_args(g)
+        return _fill(self.r, _choose(self.r, table, args), args)
+
+    def negations(self, atoms: Sequence[str]) -> str:
+        """Places negated one by one: "no A, no B", "never A or B", "not A"."""
+        r = self.r
+        word = r.pick(("no", "no", "never", "not"))
+        ps = [self.place(a) for a in atoms]
+        if len(ps) > 1 and r.chance(0.4):
+            return f"{word} " + r.pick((" or ", ", ", " or ")).join(ps)
+        return ", ".join(f"{word} {p}" for p in ps)
 
     # -- the whole command -------------------------------------------------------------
     def command(self, units: list[_Unit], globs: list[_Glob]) -> tuple[str, str]:
@@ -1118,7 +1146,7 @@ class _Realiser:
         first = text.split(" ", 1)[0].rstrip(",.:")
         question = False
         if r.chance(0.1 if self.terse else 0.3):
-            if first in ph.CLAUSE_FIRST or first.startswith(_PLACE_OPEN):
+            if first in ph.CLAUSE_FIRST or first.startswith((_PLACE_OPEN, _GROUP_OPEN)):
                 text = r.pick(ph.WORDS["lead_clause"]) + " " + text
             else:
                 start = r.pick(lead)
@@ -1130,7 +1158,10 @@ class _Realiser:
             text += _fill(r, "{end}", {})
         if r.chance(0.1):
             text = self._typo(text)
-        text = " ".join(text.replace(_PLACE_OPEN, "").replace(_PLACE_CLOSE, "").split())
+        text = self._casual(text, r.u() * 0.45 + 0.25 if r.chance(0.25) else 0.03)
+        for mark in (_PLACE_OPEN, _PLACE_CLOSE, _GROUP_OPEN, _GROUP_CLOSE):
+            text = text.replace(mark, "")
+        text = " ".join(text.split())
         for old, new in _TIDY:
             if old in text:
                 text = text.replace(old, new)
@@ -1139,7 +1170,7 @@ class _Realiser:
     def _typo(self, text: str) -> str:
         """One misspelt word, outside the place phrases."""
         r = self.r
-        pieces = re.split("(\x01[^\x02]*\x02)", text)
+        pieces = _PROTECTED.split(text)
         k = 2 * r.below((len(pieces) + 1) // 2)
         piece = pieces[k]
         known = list(_MISSPELT_RE.finditer(piece))
@@ -1166,6 +1197,36 @@ class _Realiser:
         pieces[k] = piece[: m.start()] + new + piece[m.end() :]
         return "".join(pieces)
 
+    def _casual(self, text: str, rate: float) -> str:
+        """Casual typing of function words outside the place phrases.
+
+        Each word of :data:`apmdp.lang.phrases.CASUAL` is respelt with probability
+        ``rate``; a heavy rate also doubles a letter now and then.
+        """
+        r = self.r
+        clean = self.w.clean
+
+        def swap(m: re.Match[str]) -> str:
+            if r.u() >= rate:
+                return m.group(0)
+            new = r.pick(ph.CASUAL[m.group(1)])
+            return new if all(clean(t) for t in new.split()) else m.group(0)
+
+        pieces = _PROTECTED.split(text)
+        for k in range(0, len(pieces), 2):
+            piece = _CASUAL_RE.sub(swap, pieces[k])
+            if rate > 0.1 and r.chance(0.07):
+                words = list(_WORD_RE.finditer(piece))
+                if words:
+                    m = words[r.below(len(words))]
+                    w = m.group(0)
+                    j = 2 + r.below(len(w) - 2)
+                    new = w[:j] + w[j - 1] + w[j:]
+                    if clean(new):
+                        piece = piece[: m.start()] + new + piece[m.end() :]
+            pieces[k] = piece
+        return "".join(pieces)
+
 
 _GLOBAL_T = {
     ("never", "pre"): ph.NEVER_PRE,
@@ -1183,6 +1244,10 @@ _PRE_SENTENCES = {
 }
 _AFTER_U_FIRST = tuple(t for t in ph.PAIR_AFTER if not t.startswith("{VI}"))
 _VIA_TO_END = tuple(t for t in ph.PAIR_VIA_END if t.endswith("{VN}"))
+
+
+#: The share of pairs drawn from :class:`_Extra`.
+_EXTRA_SHARE = 0.12
 
 
 def _pairable(early: list[_Unit], late: _Unit) -> bool:
@@ -1218,6 +1283,197 @@ def _old_shape(r: _Rand, world: _World, real: _Realiser) -> tuple[str, str]:
     return real.finish(text, SLOTS["lead"]), sketch
 
 
+class _Extra:
+    """Shapes that the recursive grammar makes rarely or not at all.
+
+    Found by error analysis of a first model (described as kinds of phrasing, written
+    here from general usage): avoid A until B, then go to A; stay on A until B, then move
+    on; three steps reordered in words; a subordinate clause first with no comma; a
+    constraint first as an imperative; an origin with a via and a stay; an avoidance that
+    ends at the goal ("..., then you may enter B"); a goal and two places avoided. Each
+    command is checked to lift to exactly the sketch's places (else it is redrawn).
+    """
+
+    #: shun-return, hold-return, nested three, once-no-comma, constraint first, from-via,
+    #: shun release, go-and-avoid-both
+    WEIGHTS = (1.0, 0.6, 1.0, 0.6, 1.0, 0.9, 1.1, 1.0)
+
+    def __init__(self, r: _Rand, world: _World, real: _Realiser) -> None:
+        self.r, self.w, self.real = r, world, real
+        self.floors = tuple(n for n in world.names if world.kind[n] == "floor")
+        self.others = tuple(n for n in world.names if world.kind[n] != "floor")
+
+    def _draw(self, m: int, taken: list[str], floor: bool = False) -> list[str] | None:
+        """``m`` new distinct places, floors (or else the others) first if ``floor``."""
+        r = self.r
+        pools = (self.floors, self.others) if floor else (self.others, self.floors)
+        out: list[str] = []
+        for _ in range(m):
+            for pool in pools:
+                free = [p for p in pool if p not in taken and p not in out]
+                if free:
+                    out.append(free[r.below(len(free))])
+                    break
+            else:
+                return None
+        taken += out
+        return out
+
+    def make(self) -> tuple[str, str] | None:
+        """A command and its sketch, or None when the world is too small for the shape."""
+        real = self.real
+        real.terse = False
+        for _ in range(4):
+            kind = self.r.weighted(self.WEIGHTS)
+            got = (
+                self._shun_return,
+                self._hold_return,
+                self._nested,
+                self._once,
+                self._never_first,
+                self._from_via,
+                self._release,
+                self._avoid_both,
+            )[kind]()
+            if got is None:
+                continue
+            text, sketch = got
+            if _ORDINAL_BEFORE_PLACE.search(text):
+                continue
+            text = real.finish(text)
+            places = set(parse_sketch(sketch).places)
+            if set(self.w.lexicon.lift(text).referents) == places:
+                return text, sketch
+        return None
+
+    def _fill(self, table: Sequence[str], args: Mapping[str, str]) -> str:
+        return _fill(self.r, _choose(self.r, table, args), args)
+
+    def _shun_return(self) -> tuple[str, str] | None:
+        r, real = self.r, self.real
+        taken: list[str] = []
+        a, b = self._draw(1, taken), self._draw(1, taken)
+        if a is None or b is None:
+            return None
+        pa = real.place(a[0])
+        args = {"A": pa, "B": real.place(b[0]), "A2": real.place(a[0]), "Sa": pa, "So": pa}
+        args["sv"] = _fill(r, r.pick(ph.SHUN_VERB), args)
+        text = self._fill(ph.SHUN_RETURN, args)
+        last = "go"
+        if r.chance(0.3):
+            text += _fill(r, r.pick(ph.SETTLE_TAIL), {})
+            last = "settle"
+        return text, f"shun {a[0]} go {b[0]} {last} {a[0]}"
+
+    def _hold_return(self) -> tuple[str, str] | None:
+        r, real = self.r, self.real
+        taken: list[str] = []
+        h, b = self._draw(1, taken, floor=True), self._draw(1, taken)
+        if h is None or b is None:
+            return None
+        same = r.chance(0.4)
+        a = h if same else self._draw(1, taken, floor=self.w.kind[h[0]] == "floor")
+        if a is None:
+            return None
+        ph_ = real.place(h[0])
+        args = {"H": ph_, "P": real.prep(h[0]), "B": real.place(b[0]), "A2": real.place(a[0])}
+        args["hv"] = _fill(r, r.pick(ph.HOLD_VERB), args)
+        args["BK"] = r.pick(ph.BACK_SAME if same else ph.BACK_OTHER)
+        text = self._fill(ph.HOLD_RETURN, args)
+        last = "go"
+        if r.chance(0.2):
+            text += _fill(r, r.pick(ph.SETTLE_TAIL), {})
+            last = "settle"
+        return text, f"hold {h[0]} go {b[0]} {last} {a[0]}"
+
+    def _nested(self) -> tuple[str, str] | None:
+        real = self.real
+        p = self._draw(3, [])
+        if p is None:
+            return None
+        args = {f"P{k + 1}": real.place(x) for k, x in enumerate(p)}
+        args["P2b"] = real.place(p[1])
+        return self._fill(ph.NESTED3, args), " ".join(f"go {x}" for x in p)
+
+    def _once(self) -> tuple[str, str] | None:
+        r, real = self.r, self.real
+        p = self._draw(3 if r.chance(0.3) else 2, [])
+        if p is None:
+            return None
+        text = self._fill(ph.ONCE_NO_COMMA, {"P1": real.place(p[0]), "P2": real.place(p[1])})
+        if len(p) == 3:
+            text += _fill(r, "{then}", {}) + " " + r.pick(("", "", "go to ")) + real.place(p[2])
+        return text, " ".join(f"go {x}" for x in p)
+
+    def _never_first(self) -> tuple[str, str] | None:
+        r, real = self.r, self.real
+        taken: list[str] = []
+        nv = self._draw(2 if r.chance(0.25) else 1, taken)
+        steps = self._draw(2 if r.chance(0.45) else 1, taken)
+        if nv is None or steps is None:
+            return None
+        args = real._glob_args(_Glob("never", nv))
+        xs = [real.place(x) for x in steps]
+        verb = _fill(r, "{go}", {})
+        s_imp = f"{verb} {xs[0]}"
+        if len(xs) == 2:
+            s_imp += _fill(r, "{then}", {}) + " " + r.pick(("", "", "go to ")) + xs[1]
+            args["SN"] = f"{xs[0]} {r.pick(('next', 'first'))}, then {xs[1]}"
+        args["S"] = args["SW"] = s_imp
+        return self._fill(ph.NEVER_THEN_STEPS, args), f"never {' or '.join(nv)} " + " ".join(
+            f"go {x}" for x in steps
+        )
+
+    def _from_via(self) -> tuple[str, str] | None:
+        r, real = self.r, self.real
+        taken: list[str] = []
+        f = self._draw(1, taken, floor=r.chance(0.5))
+        b = self._draw(1, taken)
+        c = self._draw(2 if r.chance(0.15) else 1, taken)
+        if f is None or b is None or c is None:
+            return None
+        cs = [real.place(x) for x in c]
+        args = {
+            "F": real.place(f[0]),
+            "P": real.prep(f[0], _FROM_PREP),
+            "B": real.place(b[0]),
+            "C": cs[0] if len(cs) == 1 else f"{cs[0]} {r.pick(('and then', 'and'))} {cs[1]}",
+        }
+        settle = r.chance(0.35)
+        last = "settle" if settle else "go"
+        vias = " ".join(f"go {x}" for x in c)
+        if r.chance(0.25):
+            args["T"] = r.pick((" and stay there", " and stay at the end")) if settle else ""
+            return self._fill(ph.VIA_FROM, args), f"{vias} {last} {b[0]} from {f[0]}"
+        text = self._fill(ph.FROM_VIA, args)
+        if settle:
+            text += _fill(r, r.pick((" and stay there", *ph.SETTLE_TAIL)), {})
+        return text, f"from {f[0]} {vias} {last} {b[0]}"
+
+    def _release(self) -> tuple[str, str] | None:
+        real = self.real
+        taken: list[str] = []
+        a, b = self._draw(1, taken), self._draw(1, taken)
+        if a is None or b is None:
+            return None
+        args = {"A": real.place(a[0]), "B": real.place(b[0]), "B2": real.place(b[0])}
+        return self._fill(ph.SHUN_RELEASE, args), f"shun {b[0]} go {a[0]}"
+
+    def _avoid_both(self) -> tuple[str, str] | None:
+        r, real = self.r, self.real
+        taken: list[str] = []
+        x = self._draw(1, taken)
+        nv = self._draw(3 if r.chance(0.2) else 2, taken)
+        if x is None or nv is None:
+            return None
+        args = real._glob_args(_Glob("never", nv))
+        args["X"] = real.place(x[0])
+        t = _choose(r, ph.GO_AVOID_BOTH, args)
+        never = "never " + " or ".join(nv)
+        sketch = f"{never} go {x[0]}" if t.startswith("{avoid}") else f"go {x[0]} {never}"
+        return _fill(r, t, args), sketch
+
+
 def generate_sketches(
     n: int,
     *,
@@ -1247,6 +1503,19 @@ def generate_sketches(
     in .15 a settle as the last step. Goals and places avoided are rooms and landmarks
     mostly; invariants and places held, floors mostly.
 
+    Another .12 of the pairs are the extra shapes of :class:`_Extra` (weights 1 / .6 /
+    1 / .6 / 1 / .9 / 1.1 / 1): ``shun a go b go a`` (or ``settle a``); ``hold f go b go
+    f2``; three go steps reordered in words ("C, but first B, and before that A"; "A,
+    then B, and C before both"); "once you've hit A go to B" with no comma; a never
+    constraint first as an imperative spliced to the steps ("avoid X while you go to
+    Y"); an origin with a via and maybe a stay (``from a go c settle b``); an avoidance
+    that ends at the goal (``shun b go a``); one goal and two or three places never
+    entered. Place constraints may also be bare negations ("never A", "no A, no B",
+    "skip A", "A is a no-go"). Every sentence then gets casual typing of function words
+    (:data:`apmdp.lang.phrases.CASUAL`: "dont", "thru", "u", "b4", ...): in a quarter of
+    them at a rate of .25-.7 per eligible word (with a doubled letter now and then), in
+    the rest at .03; place phrases are never touched.
+
     Raises:
         ValueError: no proposition given has a referring expression.
     """
@@ -1258,12 +1527,19 @@ def generate_sketches(
     world = _World.build(props)
     sampler = _Sampler(r, world)
     real = _Realiser(r, world)
+    extra = _Extra(r, world, real)
     out = []
     for _ in range(n):
-        if len(world.names) >= 2 and r.chance(0.1):
+        x = r.u()
+        if len(world.names) >= 2 and x < 0.1:
             real.terse = False
             out.append(Pair(*_old_shape(r, world, real)))
             continue
+        if len(world.names) >= 2 and x < 0.1 + _EXTRA_SHARE:
+            got = extra.make()
+            if got is not None:
+                out.append(Pair(*got))
+                continue
         units, globs = sampler.sample()
         sampler.ground(units, globs)
         out.append(Pair(*real.command(units, globs)))
