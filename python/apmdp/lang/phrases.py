@@ -385,6 +385,8 @@ PHRASES: dict[str, tuple[str, ...]] = {
         "{always} {go} {a} before {going} {b}",
     ),
     "until": (
+        # (an avoidance "on the way" to b with no release after it is the "avoid"
+        # template: people read it as holding for the whole task)
         "{avoid} {a} until {reaching} {b}",
         "{avoid} {a} until you {reach} {b}",
         "{avoid} {a} until you have {reached} {b}",
@@ -392,8 +394,6 @@ PHRASES: dict[str, tuple[str, ...]] = {
         "{avoid} {a} until after you have {reached} {b}",
         "{avoid} {a} before {reaching} {b}",
         "{avoid} {a} before you {reach} {b}",
-        "{avoid} {a} on your way to {b}",
-        "{avoid} {a} on the way to {b}",
         "{avoid} {a} while going to {b} , then you may enter it",
         "until you {reach} {b} , {avoid} {a}",
         "until {reaching} {b} , {avoid} {a}",
@@ -407,11 +407,8 @@ PHRASES: dict[str, tuple[str, ...]] = {
         "{go} {b} but do not {enter} {a} first",
         "{go} {b} but do n't {enter} {a} first",
         "{go} {b} without {entering} {a} first",
-        "{go} {b} without {entering} {a} on the way",
         "{go} {b} without {entering} {a} before",
         "{go} {b} first , {avoiding} {a} until then",
-        "{go} {b} , {avoiding} {a} on the way",
-        "{go} {b} , {avoiding} {a} along the way",
         "{go} {b} {avoiding} {a} until you get there",
         "{go} {b} and {avoid} {a} until you are there",
         "{avoid} {a} , but only until you {reach} {b}",
@@ -1243,10 +1240,6 @@ SHUN_MID: tuple[str, ...] = (
     "before you {reach} {X}, {sv}",
     "until {reaching} {X}, {sv}",
     "{go} {X} without {entering} {So} first",
-    "{go} {X} without {entering} {So} on the way",
-    "{go} {X} without {entering} {So} along the way",
-    "{go} {X}, {avoiding} {Sa} on the way",
-    "{go} {X}, {avoiding} {Sa} on your way there",
     "{go} {X}, {avoiding} {Sa} until you get there",
     "{go} {X} but don't {enter} {So} first",
     "{go} {X}, but don't {enter} {So} before you get there",
@@ -1254,8 +1247,6 @@ SHUN_MID: tuple[str, ...] = (
     "{go} {X} before {entering} {So}",
     "{go} {X} first, {avoiding} {Sa} until then",
     "{go} {X}; {So} {be} off limits until you get there",
-    "{go} {X}, but stay out of {Sa} on the way",
-    "{go} {X}, and on the way there {avoid} {Sa}",
     "{go} {X}; you may {enter} {So} only after that",
     "{go} {X}, after which you may {enter} {So}",
     "{go} {X} without passing through {So} first",
@@ -1274,8 +1265,6 @@ SHUN_END: tuple[str, ...] = (
     "{sv} until {X}",
     "{sv} before you {reach} {X}",
     "{sv} before {reaching} {X}",
-    "{sv} on your way to {X}",
-    "{sv} on the way to {X}",
     "{sv} until you get to {X}",
     "{sv} up until you {reach} {X}",
     "don't {enter} {So} before you've {reached} {X}",
@@ -1476,6 +1465,10 @@ NEVER_IMP: tuple[str, ...] = (
 )
 #: A never constraint attached after the steps.
 NEVER_GER: tuple[str, ...] = (
+    ", {avoiding} {Na} on the way",
+    " without {entering} {No} on the way",
+    ", and on the way {avoid} {Na}",
+    ", but stay out of {Na} on the way",
     "; never {enter} {No}",
     "; {not_enter} {No}",
     "; never enter {No}",
@@ -1551,6 +1544,8 @@ NEVER_GER: tuple[str, ...] = (
 )
 #: A never constraint stated before the steps.
 NEVER_PRE: tuple[str, ...] = (
+    "{avoid} {Na} on the way,",
+    "on the way, {avoid} {Na} and",
     "while {avoiding} {Na},",
     "while {avoiding} {Na},",
     "without {entering} {No},",
@@ -2127,7 +2122,6 @@ SHUN_RELEASE: tuple[str, ...] = (
     "avoid getting to {A} via {B}",
     "don't go through {B} to get to {A}",
     "don't go through {B} to get to {A}",
-    "do not pass through {B} on the way to {A}",
     "don't cut through {B} to reach {A}",
     "reach {A} but not through {B}",
     "reach {A} but not through {B}",
@@ -2135,7 +2129,6 @@ SHUN_RELEASE: tuple[str, ...] = (
     "{go} {A} but not via {B}",
     "{go} {A}, just not through {B}",
     "don't use {B} to get to {A}",
-    "{go} {A} without cutting through {B} on the way",
 )
 #: One goal ``{X}`` and two or three places never entered (``{Nb}``: "B and C").
 GO_AVOID_BOTH: tuple[str, ...] = (
