@@ -244,38 +244,28 @@ def test_sweep_cap_and_time_limit_are_statuses():
     target[0] = True
     capped = apmdp.solve(mdp, target=target, max_sweeps=3, v0=0.0, tol=0.0)
     assert capped.status == "sweep_cap" and capped.sweeps == 3 and not capped.converged
-    timed = apmdp.solve(mdp, target=target, tol=0.0, v0=0.0, time_limit=0.05, method="jacobi")
-    assert timed.status == "interrupted"
+    # A limit of 0 has passed before the first sweep: no timing involved.
+    for method in ("gauss-seidel", "jacobi"):
+        timed = apmdp.solve(mdp, target=target, tol=0.0, v0=0.0, time_limit=0.0, method=method)
+        assert timed.status == "interrupted" and timed.sweeps == 0 and timed.backups == 0
+    # An infinite limit is no limit.
+    free = apmdp.solve(mdp, target=target, max_sweeps=2, time_limit=float("inf"))
+    assert free.status == "sweep_cap"
 
 
-def test_ctrl_c_raises_keyboard_interrupt():
-    import os
-    import signal
-    import threading
-
-    n = 200_000
-    sp = np.arange(0, n + 1)
-    rp = np.arange(0, 2 * n + 1, 2)
-    col = np.stack([(np.arange(n) + 1) % n, np.arange(n)], axis=1).reshape(-1)
-    prob = np.tile([1e-6, 1 - 1e-6], n)
-    mdp = apmdp.MDP(sp, rp, col, prob)
-    target = np.zeros(n, bool)
-    target[0] = True
-    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
-    timer.start()
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            apmdp.solve(mdp, target=target, tol=0.0, v0=0.0, time_limit=20.0)
-    finally:
-        timer.cancel()
+# Ctrl-C: tests/test_interrupt.py (driven at exact polls of the core, no timing).
 
 
 def test_extract_plan_follows_most_likely_successor():
     m = apmdp.MDP([0, 1, 2, 3], [0, 2, 3, 4], [1, 2, 2, 2], [0.3, 0.7, 1.0, 1.0])
     plan = apmdp.extract_plan(m, [0, 0, -1], 0, stop=[False, False, True])
     assert plan.states == (0, 2) and plan.reached
-    capped = apmdp.extract_plan(apmdp.MDP.from_successors([[0]]), [0], 0, stop=[False], max_steps=5)
-    assert capped.states == (0,) * 6 and not capped.reached
+    ring = apmdp.MDP.from_successors([[(s + 1) % 10] for s in range(10)])
+    capped = apmdp.extract_plan(ring, [0] * 10, 0, stop=[False] * 10, max_steps=5)
+    assert capped.states == (0, 1, 2, 3, 4, 5) and not capped.reached
+    # A walk longer than the number of states only repeats its cycle: it stops there.
+    loop = apmdp.extract_plan(ring, [0] * 10, 3, stop=[False] * 10, max_steps=2**63)
+    assert len(loop) == 10 and loop.states[-1] == 3 and not loop.reached
 
 
 @pytest.mark.parametrize(

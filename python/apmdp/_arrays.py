@@ -21,7 +21,7 @@ def as_index(name: str, x: Any, *, ndim: int = 1, model: bool = False) -> NDArra
     err = _error(model)
     try:
         a = np.asarray(x)
-    except (TypeError, ValueError) as e:
+    except (TypeError, ValueError, OverflowError) as e:
         raise err(f"{name} is not an array of integers: {e}") from None
     if a.size == 0 and a.dtype.kind == "f":
         a = a.astype(np.int64)
@@ -41,7 +41,7 @@ def as_float(
     err = _error(model)
     try:
         a = np.ascontiguousarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as e:
+    except (TypeError, ValueError, OverflowError) as e:
         raise err(f"{name} is not an array of numbers: {e}") from None
     if a.ndim != 1:
         raise err(f"{name} must be 1-dimensional, got shape {a.shape}")

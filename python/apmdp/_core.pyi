@@ -1,5 +1,10 @@
-"""Type stubs of the native module ``apmdp._core`` (private: use the ``apmdp`` API)."""
+"""Type stubs of the native module ``apmdp._core`` (private: use the ``apmdp`` API).
 
+Every function that can run long releases the GIL and polls for Ctrl-C (raising
+``KeyboardInterrupt``) through one helper of the binding (``rust/apmdp-py/src/interrupt.rs``).
+"""
+
+from collections.abc import Callable
 from typing import final
 
 import numpy as np
@@ -112,4 +117,6 @@ def build_product(
     start: int,
     *,
     max_states: int = 100000000,
-) -> tuple[Mdp, NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_], NDArray[np.bool_]]: ...
+) -> tuple[Mdp, NDArray[np.uint32], NDArray[np.uint32], NDArray[np.bool_], NDArray[np.bool_]]: ...
+def _set_poll_hook(hook: Callable[[int], object] | None) -> None:
+    """Test hook: ``hook(n)`` runs at every poll of the core (n = 1, 2, ... per call)."""

@@ -86,16 +86,14 @@ class MDP:
         Raises:
             InvalidModelError: A successor out of range (naming the row), an empty table or
                 a bad cost.
+            KeyboardInterrupt: On Ctrl-C while a large table is checked.
         """
         t = as_index("table", table, ndim=2, model=True)
         if t.shape[0] == 0 or t.shape[1] == 0:
             raise InvalidModelError(
                 f"table has shape {t.shape}: expected at least 1 state and 1 action"
             )
-        c = None
-        if cost is not None:
-            c = as_float("cost", np.asarray(cost, dtype=np.float64).reshape(-1), model=True)
-        return cls._wrap(_native.Mdp.from_successors(t, c))
+        return cls._wrap(_native.Mdp.from_successors(t, _flat_cost(cost)))
 
     @classmethod
     def from_dense(cls, transition: ArrayLike, *, cost: ArrayLike | None = None) -> MDP:
@@ -128,8 +126,7 @@ class MDP:
         rows, cols = np.nonzero(nz)
         row_ptr = np.concatenate([[0], np.cumsum(counts)])
         state_ptr = np.arange(0, n * k + 1, k)
-        c = None if cost is None else np.asarray(cost, dtype=np.float64).reshape(-1)
-        return cls(state_ptr, row_ptr, cols, flat[rows, cols], cost=c)
+        return cls(state_ptr, row_ptr, cols, flat[rows, cols], cost=_flat_cost(cost))
 
     @property
     def n_states(self) -> int:
@@ -179,3 +176,14 @@ class MDP:
 
     def __reduce__(self) -> Any:
         raise TypeError("MDP objects are not picklable; rebuild them from their arrays")
+
+
+def _flat_cost(cost: ArrayLike | None) -> NDArray[np.float64] | None:
+    """Per-row costs given per state and action (``[n_states, n_actions]``) or flat."""
+    if cost is None:
+        return None
+    try:
+        c = np.asarray(cost, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError) as e:
+        raise InvalidModelError(f"cost is not an array of numbers: {e}") from None
+    return as_float("cost", c.reshape(-1), model=True)

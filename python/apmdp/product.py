@@ -18,11 +18,14 @@ from apmdp import _core
 from apmdp._arrays import as_index, as_mask
 from apmdp.errors import InvalidArgumentError, InvalidModelError
 from apmdp.mdp import MDP
+from apmdp.solve import _integer, _show
 
 __all__ = ["DEFAULT_MAX_PRODUCT_STATES", "Product", "build_product"]
 
 #: Default cap on the number of product states (an error beyond it, never a hang).
 DEFAULT_MAX_PRODUCT_STATES = 100_000_000
+#: Product states are 32-bit ids: a larger ``max_states`` is the same as this.
+_MAX_IDS = 2**32 - 2
 
 
 @dataclass(frozen=True)
@@ -31,16 +34,16 @@ class Product:
 
     Attributes:
         mdp: The product MDP (deterministic when the world is; actions are the world's).
-        state: World state of each product state.
-        q: Automaton state of each product state.
+        state: World state of each product state (``uint32``, the core's ids, not copied).
+        q: Automaton state of each product state (``uint32``).
         accepting: Product states whose automaton state is accepting (use as ``target``).
         rejecting: Product states whose automaton state is rejecting (use as ``avoid``).
         start: The start product state (always 0).
     """
 
     mdp: MDP
-    state: NDArray[np.int64]
-    q: NDArray[np.int64]
+    state: NDArray[np.uint32]
+    q: NDArray[np.uint32]
     accepting: NDArray[np.bool_]
     rejecting: NDArray[np.bool_]
     start: int = 0
@@ -72,7 +75,8 @@ def build_product(
         accepting: ``bool[n_q]``: task done.
         rejecting: ``bool[n_q]``: task failed (default: none).
         start: The world's start state.
-        max_states: Cap on product states.
+        max_states: Cap on product states (an integer >= 1; above 2**32 - 2, the most the
+            core's 32-bit ids allow, it is that).
 
     Returns:
         The product; solve it with ``target=product.accepting, avoid=product.rejecting,
@@ -81,10 +85,13 @@ def build_product(
     Raises:
         InvalidModelError: Letters or automaton states out of range (naming the entry),
             overlapping accepting/rejecting, or more than ``max_states`` product states.
-        InvalidArgumentError: A start state or ``q0`` out of range, or masks of the wrong
-            shape.
-        KeyboardInterrupt: On Ctrl-C during construction.
+        InvalidArgumentError: A start state or ``q0`` out of range, masks of the wrong
+            shape, or an argument of the wrong type.
+        MemoryError: The product's arrays could not be allocated (refused, not aborted).
+        KeyboardInterrupt: On Ctrl-C during construction (polled every few milliseconds).
     """
+    if not isinstance(world, MDP):
+        raise InvalidArgumentError(f"world is {_show(world)}, expected an apmdp.MDP")
     letters = as_index("letter_of_state", letter_of_state, model=True)
     if letters.shape[0] != world.n_states:
         raise InvalidModelError(
@@ -100,16 +107,17 @@ def build_product(
     rej = (
         np.zeros(n_q, dtype=np.bool_) if rejecting is None else as_mask("rejecting", rejecting, n_q)
     )
+    ids = []
     for name, value, bound in (("q0", q0, n_q), ("start", start, world.n_states)):
         if (
-            isinstance(value, bool)
+            isinstance(value, bool | np.bool_)
             or not isinstance(value, int | np.integer)
             or not 0 <= value < bound
         ):
-            raise InvalidArgumentError(f"{name} is {value!r}, out of range [0, {bound})")
-    if isinstance(max_states, bool) or not isinstance(max_states, int) or max_states < 1:
-        raise InvalidArgumentError(f"max_states is {max_states!r}, expected an integer >= 1")
+            raise InvalidArgumentError(f"{name} is {_show(value)}, out of range [0, {bound})")
+        ids.append(int(value))
+    cap = _integer("max_states", max_states, minimum=1, cap=_MAX_IDS)
     core, state, q, p_acc, p_rej = _core.build_product(
-        world._core, letters, d, int(q0), acc, rej, int(start), max_states=max_states
+        world._core, letters, d, ids[0], acc, rej, ids[1], max_states=cap
     )
     return Product(MDP._wrap(core), state, q, p_acc, p_rej)

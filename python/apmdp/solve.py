@@ -19,6 +19,8 @@ reference's count, sweeps x considered states (terminal states included).
 
 from __future__ import annotations
 
+import math
+import sys
 import time
 from dataclasses import dataclass
 from enum import StrEnum
@@ -62,6 +64,58 @@ DEFAULT_MAX_SWEEPS = 1_000_000
 DEFAULT_PARALLEL_THRESHOLD = 100_000
 #: Gauss-Seidel solves updating at least this many states run on a renumbered copy.
 DEFAULT_REORDER_THRESHOLD = 1 << 16
+#: Most worker threads a solve accepts (``n_threads``; the core's ``MAX_THREADS``).
+MAX_THREADS = 1024
+
+#: Caps (sweeps, plan steps, thresholds) above this are the same as this: no limit.
+_CAP = sys.maxsize
+_METHODS = ("gauss-seidel", "jacobi")
+_ORDERS = ("auto", "index", "bfs", "reverse-bfs")
+
+
+def _show(value: Any) -> str:
+    """``repr(value)``, at most 80 characters (error messages quote user input)."""
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _integer(
+    name: str, value: Any, *, minimum: int = 0, maximum: int | None = None, cap: int | None = None
+) -> int:
+    """``value`` as an int: a Python or numpy integer (not a bool) in range.
+
+    Values above ``maximum`` are refused; values above ``cap`` (a limit that means "no
+    limit" beyond it) are lowered to ``cap``.
+    """
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
+        raise InvalidArgumentError(f"{name} is {_show(value)}, expected an integer >= {minimum}")
+    v = int(value)
+    if v < minimum:
+        raise InvalidArgumentError(f"{name} is {v}, expected an integer >= {minimum}")
+    if maximum is not None and v > maximum:
+        raise InvalidArgumentError(f"{name} is {_show(v)}, expected at most {maximum}")
+    return v if cap is None else min(v, cap)
+
+
+def _real(name: str, value: Any, *, allow_inf: bool = False) -> float:
+    """``value`` as a float: a Python or numpy real number (not a bool, not NaN)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(
+        value, int | float | np.integer | np.floating
+    ):
+        raise InvalidArgumentError(f"{name} is {_show(value)}, expected a number")
+    try:
+        v = float(value)
+    except OverflowError:
+        raise InvalidArgumentError(f"{name} is {_show(value)}, too large for a float") from None
+    if math.isnan(v) or (math.isinf(v) and not allow_inf):
+        raise InvalidArgumentError(f"{name} is {v}, expected a finite number")
+    return v
+
+
+def _model(value: Any) -> MDP:
+    if not isinstance(value, MDP):
+        raise InvalidArgumentError(f"mdp is {_show(value)}, expected an apmdp.MDP")
+    return value
 
 
 class Objective(StrEnum):
@@ -121,8 +175,9 @@ class SolveResult:
             probability 1 (and for avoid states); 0 for terminal states of ``discounted``.
         policy: Chosen action per state (int32), lowest index among the best; -1 for
             terminal, unsolvable and unconsidered states.
-        sweeps: Sweeps run.
-        backups: Single-state Bellman updates performed (``sweeps * n_updated``).
+        sweeps: Sweeps run (the last one partly when the time limit cut it).
+        backups: Single-state Bellman updates performed (``sweeps * n_updated``, unless
+            the time limit cut the last sweep).
         backups_paper: Sweeps x considered states, terminals included (the reference's
             count).
         residual: Largest value change in the last sweep.
@@ -157,7 +212,17 @@ def _objective(objective: Objective | str) -> Objective:
         return Objective(objective)
     except ValueError:
         names = ", ".join(repr(o.value) for o in Objective)
-        raise InvalidArgumentError(f"objective is {objective!r}, expected one of {names}") from None
+        raise InvalidArgumentError(
+            f"objective is {_show(objective)}, expected one of {names}"
+        ) from None
+
+
+def _start(start: Any, n: int) -> int:
+    if isinstance(start, bool | np.bool_) or not isinstance(start, int | np.integer):
+        raise InvalidArgumentError(f"start is {_show(start)}, expected a state index")
+    if not 0 <= int(start) < n:
+        raise InvalidArgumentError(f"start is {_show(int(start))}, out of range [0, {n})")
+    return int(start)
 
 
 def _plan(raw: tuple[NDArray[np.int64], NDArray[np.int64], bool] | None) -> Plan | None:
@@ -190,6 +255,9 @@ def solve(
 ) -> SolveResult:
     """Solves ``mdp`` by value iteration (GIL released; Ctrl-C raises KeyboardInterrupt).
 
+    Every phase of the solve (graph analyses, reordering, sweeps, plan extraction) polls
+    for Ctrl-C, so ``KeyboardInterrupt`` is raised within milliseconds at any moment.
+
     Args:
         mdp: The model (built once, solved many times with different masks).
         objective: ``"steps"`` (default), ``"reach"``, ``"discounted"`` or ``"paper"``.
@@ -203,8 +271,9 @@ def solve(
         reward: Per-row reward of ``discounted`` (default 0).
         arrival_reward: Per-state reward on entering a state, ``discounted`` (default 0).
         tol: Stop when no value changes by more than this in a sweep (default 1e-10;
-            ``paper``: 1e-4).
-        max_sweeps: Sweep cap (default 1,000,000; ``paper``: 50).
+            ``paper``: 1e-4); finite, >= 0.
+        max_sweeps: Sweep cap (default 1,000,000; ``paper``: 50); any integer >= 0 (above
+            ``sys.maxsize`` means no cap).
         method: ``"gauss-seidel"`` (default, in place) or ``"jacobi"``.
         order: Sweep order: ``"auto"`` (reverse BFS from the target; ``paper``: BFS from the
             start), ``"index"``, ``"bfs"`` (from the start), ``"reverse-bfs"``, or an array of
@@ -212,10 +281,16 @@ def solve(
         v0: Initial value (a number or one per state). Default: ``steps`` without costs
             starts from the shortest-path length (a lower bound, exact when deterministic),
             every other objective from 0.
-        n_threads: Threads for parallel Jacobi sweeps (default: all cores).
+        n_threads: Threads for parallel Jacobi sweeps (default: all cores), 1 to
+            :data:`MAX_THREADS` (1024). The pool never gets more threads than the machine's
+            available parallelism or than there are blocks of 4096 updated states (results
+            do not depend on the thread count).
         parallel_threshold: Jacobi sweeps over at least this many states run in parallel.
-        time_limit: Seconds; past it the solve stops with status ``interrupted``.
-        max_plan_steps: Step cap of the extracted plan (the reference uses 100).
+        time_limit: Seconds (``inf``: none); checked before and inside every sweep; past it
+            the solve stops with status ``interrupted``.
+        max_plan_steps: Step cap of the extracted plan (the reference uses 100). A plan
+            never takes more steps than the MDP has states (a longer walk only repeats a
+            cycle), so any integer >= 0 is safe.
         reorder_threshold: Gauss-Seidel over at least this many states, in an order other
             than ascending index, runs on a copy of the model renumbered in sweep order
             (identical results, sequential memory access).
@@ -224,19 +299,18 @@ def solve(
         The values, greedy policy, counts, status and plan.
 
     Raises:
-        InvalidArgumentError: A bad mask, option or start state (the message names it).
+        InvalidArgumentError: A bad mask, option or start state, or an argument of the wrong
+            type (the message names it).
         InvalidModelError: ``steps`` on an MDP with a cost <= 0 (the message names the row).
+        KeyboardInterrupt: On Ctrl-C.
     """
+    mdp = _model(mdp)
     obj = _objective(objective)
     n = mdp.n_states
     tgt = None if target is None else as_mask("target", target, n)
     avd = None if avoid is None else as_mask("avoid", avoid, n)
     if start is not None:
-        if isinstance(start, bool) or not isinstance(start, int | np.integer):
-            raise InvalidArgumentError(f"start is {start!r}, expected a state index")
-        if not 0 <= int(start) < n:
-            raise InvalidArgumentError(f"start is {start}, out of range [0, {n})")
-        start = int(start)
+        start = _start(start, n)
     paper = obj is Objective.PAPER
     if paper and (reward is not None or arrival_reward is not None):
         raise InvalidArgumentError(
@@ -259,32 +333,37 @@ def solve(
             None if arrival_reward is None else as_float("arrival_reward", arrival_reward, length=n)
         )
     rew = None if reward is None else as_float("reward", reward, length=mdp.n_rows)
-    if tol is None:
-        tol = PAPER_TOL if paper else DEFAULT_TOL
+    tol_f = _real("tol", PAPER_TOL if paper else DEFAULT_TOL) if tol is None else _real("tol", tol)
     if max_sweeps is None:
         max_sweeps = PAPER_MAX_SWEEPS if paper else DEFAULT_MAX_SWEEPS
-    if gamma is None:
-        gamma = PAPER_GAMMA
+    sweeps_cap = _integer("max_sweeps", max_sweeps, cap=_CAP)
+    plan_cap = _integer("max_plan_steps", max_plan_steps, cap=_CAP)
+    gamma_f = PAPER_GAMMA if gamma is None else _real("gamma", gamma)
     if method is None:
         method = "gauss-seidel"
-    for name, value in (("max_sweeps", max_sweeps), ("max_plan_steps", max_plan_steps)):
-        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
-            raise InvalidArgumentError(f"{name} is {value!r}, expected an integer >= 0")
-    if n_threads is None:
-        n_threads = 0
-    elif isinstance(n_threads, bool) or not isinstance(n_threads, int) or n_threads < 1:
-        raise InvalidArgumentError(f"n_threads is {n_threads!r}, expected an integer >= 1")
-    if not isinstance(reorder_threshold, int) or reorder_threshold < 0:
-        raise InvalidArgumentError(
-            f"reorder_threshold is {reorder_threshold!r}, expected an integer >= 0"
-        )
-    if not isinstance(parallel_threshold, int) or parallel_threshold < 0:
-        raise InvalidArgumentError(
-            f"parallel_threshold is {parallel_threshold!r}, expected an integer >= 0"
-        )
+    if not isinstance(method, str) or method not in _METHODS:
+        names = ", ".join(repr(m) for m in _METHODS)
+        raise InvalidArgumentError(f"method is {_show(method)}, expected one of {names}")
+    threads = (
+        0 if n_threads is None else _integer("n_threads", n_threads, minimum=1, maximum=MAX_THREADS)
+    )
+    reorder = _integer("reorder_threshold", reorder_threshold, cap=_CAP)
+    parallel = _integer("parallel_threshold", parallel_threshold, cap=_CAP)
+    limit: float | None = None
+    if time_limit is not None:
+        limit = _real("time_limit", time_limit, allow_inf=True)
+        if limit < 0:
+            raise InvalidArgumentError(f"time_limit is {limit}, expected a number >= 0 (seconds)")
+        if math.isinf(limit):
+            limit = None
     order_name = "auto"
     order_array = None
     if isinstance(order, str):
+        if order not in _ORDERS:
+            names = ", ".join(repr(o) for o in _ORDERS)
+            raise InvalidArgumentError(
+                f"order is {_show(order)}, expected one of {names} or an array of states"
+            )
         order_name = order
         if paper and order == "auto":
             order_name = "bfs" if start is not None else "index"
@@ -300,33 +379,34 @@ def solve(
     }[obj]
     auto_v0 = v0 is None
     if v0 is not None:
-        if np.ndim(v0) == 0:
-            try:
-                v0_const = float(v0)  # type: ignore[arg-type]
-            except (TypeError, ValueError):
-                raise InvalidArgumentError(f"v0 is {v0!r}, expected a number or an array") from None
+        if isinstance(v0, str | bytes) or np.ndim(v0) == 0:
+            if isinstance(v0, bool | np.bool_) or not isinstance(
+                v0, int | float | np.integer | np.floating
+            ):
+                raise InvalidArgumentError(f"v0 is {_show(v0)}, expected a number or an array")
+            v0_const = _real("v0", v0)
         else:
             v0_array = as_float("v0", v0, length=n)
     kwargs: dict[str, Any] = {
         "target": tgt,
         "avoid": avd,
         "start": start,
-        "gamma": float(gamma),
+        "gamma": gamma_f,
         "row_reward": rew,
         "arrival_reward": arrival,
-        "tol": float(tol),
-        "max_sweeps": int(max_sweeps),
+        "tol": tol_f,
+        "max_sweeps": sweeps_cap,
         "method": method,
         "order": order_name,
         "order_array": order_array,
         "v0": v0_const,
         "v0_array": v0_array,
         "auto_v0": auto_v0,
-        "n_threads": n_threads,
-        "parallel_threshold": parallel_threshold,
-        "time_limit": time_limit,
-        "max_plan_steps": int(max_plan_steps),
-        "reorder_threshold": reorder_threshold,
+        "n_threads": threads,
+        "parallel_threshold": parallel,
+        "time_limit": limit,
+        "max_plan_steps": plan_cap,
+        "reorder_threshold": reorder,
     }
     t0 = time.perf_counter()
     raw = _core.solve(mdp._core, core_objective, **kwargs)
@@ -367,27 +447,29 @@ def extract_plan(
         policy: Action per state (negative: none).
         start: The start state.
         stop: Bool mask of states where the plan ends.
-        max_steps: Step cap.
+        max_steps: Step cap: any integer >= 0; a plan never takes more steps than the MDP
+            has states (a longer walk only repeats a cycle).
 
     Returns:
         The plan.
 
     Raises:
-        InvalidArgumentError: Bad lengths or a start out of range.
+        InvalidArgumentError: Bad lengths or types, or a start out of range.
     """
+    mdp = _model(mdp)
     n = mdp.n_states
     pol = as_index("policy", policy)
     if pol.shape[0] != n:
         raise InvalidArgumentError(f"policy has length {pol.shape[0]}, expected {n}")
-    if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 0:
-        raise InvalidArgumentError(f"max_steps is {max_steps!r}, expected an integer >= 0")
-    if not isinstance(start, int | np.integer) or not 0 <= int(start) < n:
-        raise InvalidArgumentError(f"start is {start!r}, out of range [0, {n})")
+    if pol.size and (int(pol.min()) < -(2**31) or int(pol.max()) >= 2**31):
+        bad = int(pol.min()) if int(pol.min()) < -(2**31) else int(pol.max())
+        raise InvalidArgumentError(f"policy holds {bad}, out of the action range of int32")
+    steps = _integer("max_steps", max_steps, cap=_CAP)
     raw = _core.extract_plan(
         mdp._core,
         np.ascontiguousarray(pol, dtype=np.int32),
-        int(start),
+        _start(start, n),
         as_mask("stop", stop, n),
-        max_steps=max_steps,
+        max_steps=steps,
     )
     return _plan(raw)  # type: ignore[return-value]

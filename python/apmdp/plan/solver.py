@@ -22,6 +22,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from apmdp import _core
+from apmdp.errors import InvalidArgumentError
 from apmdp.plan.result import PlanStats
 from apmdp.solve import (
     DEFAULT_MAX_SWEEPS,
@@ -32,6 +33,8 @@ from apmdp.solve import (
     PAPER_MAX_SWEEPS,
     PAPER_STAY_REWARD,
     PAPER_TOL,
+    _integer,
+    _show,
 )
 
 __all__ = ["OBJECTIVES", "Reach", "Solver", "SolverSettings"]
@@ -49,11 +52,24 @@ class SolverSettings:
             reference's discounted reward: +100 goal, -1 stay, -100 failure, gamma 0.99,
             Gauss-Seidel from 0, tolerance 1e-4, at most 50 sweeps).
         max_plan_steps: step cap of a plan extracted from a policy (the reference: 100);
-            ``None`` means the number of states of the solved MDP.
+            ``None`` means the number of states of the solved MDP (a plan never needs
+            more: a longer walk only repeats a cycle, so larger caps act as that).
+
+    Raises:
+        InvalidArgumentError: an unknown objective, or a cap that is not an integer >= 1.
     """
 
     objective: str = "steps"
     max_plan_steps: int | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.objective, str) or self.objective not in OBJECTIVES:
+            names = ", ".join(repr(o) for o in OBJECTIVES)
+            raise InvalidArgumentError(
+                f"objective is {_show(self.objective)}, expected one of {names}"
+            )
+        if self.max_plan_steps is not None:
+            _integer("max_plan_steps", self.max_plan_steps, minimum=1)
 
 
 class Reach(NamedTuple):
@@ -85,7 +101,8 @@ def _core_options(objective: str) -> tuple[str, dict[str, Any]]:
             "max_sweeps": PAPER_MAX_SWEEPS,
             "order": "bfs",
         }
-    raise ValueError(f"objective is {objective!r}, expected one of {', '.join(OBJECTIVES)}")
+    names = ", ".join(repr(o) for o in OBJECTIVES)
+    raise InvalidArgumentError(f"objective is {_show(objective)}, expected one of {names}")
 
 
 _NO_POLICY: np.ndarray = np.zeros(0, dtype=np.int32)
@@ -151,9 +168,11 @@ class Solver:
             target = np.ascontiguousarray(target, dtype=np.bool_)
         if avoid.dtype != np.bool_ or not avoid.flags.c_contiguous:
             avoid = np.ascontiguousarray(avoid, dtype=np.bool_)
-        cap = self._cap
-        if cap is None:
-            cap = max(1, int(mdp.n_states))
+        # A plan never takes more steps than the MDP has states (the core caps it there
+        # too); capping here keeps any integer the caller gave within the core's range.
+        n_states = int(mdp.n_states)
+        cap = n_states if self._cap is None else min(int(self._cap), n_states)
+        cap = max(1, cap)
         t0 = perf_counter()
         raw = _core.reach(
             mdp._core,

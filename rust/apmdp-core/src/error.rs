@@ -2,6 +2,8 @@
 
 use thiserror::Error;
 
+use crate::stop::Interrupted;
+
 /// A malformed MDP (or product input): raised on construction, never later.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ModelError {
@@ -149,6 +151,26 @@ pub enum ModelError {
         /// The maximum.
         max: usize,
     },
+    /// Memory for the result could not be allocated (the allocation was refused, not
+    /// attempted past what the system gives).
+    #[error("{field}: could not allocate memory for {count} more entries ({bytes} bytes)")]
+    OutOfMemory {
+        /// What was being built.
+        field: &'static str,
+        /// The number of entries asked for.
+        count: usize,
+        /// Their size in bytes.
+        bytes: usize,
+    },
+    /// The caller's stop flag was raised (see [`crate::stop`]).
+    #[error("interrupted: the caller's stop flag was raised")]
+    Interrupted,
+}
+
+impl From<Interrupted> for ModelError {
+    fn from(_: Interrupted) -> Self {
+        ModelError::Interrupted
+    }
 }
 
 /// A bad argument to a solve (mask lengths, options, start state): the model itself is fine.
@@ -221,4 +243,13 @@ pub enum SolveError {
         /// Its second position.
         second: usize,
     },
+    /// The caller's stop flag was raised (see [`crate::stop`]).
+    #[error("interrupted: the caller's stop flag was raised")]
+    Interrupted,
+}
+
+impl From<Interrupted> for SolveError {
+    fn from(_: Interrupted) -> Self {
+        SolveError::Interrupted
+    }
 }

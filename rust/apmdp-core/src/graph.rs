@@ -1,19 +1,45 @@
 //! Graph analyses: forward reachability from a start state, backward reachability of a
 //! target set, and the states reaching the target with probability 1 under some policy.
+//!
+//! Each takes the caller's stop flag (see [`crate::stop`]) and fails with [`Interrupted`]
+//! once it is raised.
 
 use crate::mdp::Mdp;
+use crate::stop::{copied, filled, Interrupted, Poller};
 
 /// States reachable from `start` through non-terminal states (terminal states are included
 /// but not expanded), in breadth-first discovery order. Successors are visited row by row
 /// in action order, entries in stored order.
-pub fn forward_reachable(mdp: &Mdp, start: usize, terminal: &[bool]) -> (Vec<bool>, Vec<u32>) {
+///
+/// ```
+/// use apmdp_core::{graph::forward_reachable, Mdp};
+/// let mdp = Mdp::from_successors(1, &[1, 2, 2], None).unwrap();
+/// let (seen, order) = forward_reachable(&mdp, 0, &[false, true, false], &|| false).unwrap();
+/// assert_eq!((seen, order), (vec![true, true, false], vec![0, 1]));
+/// ```
+pub fn forward_reachable(
+    mdp: &Mdp,
+    start: usize,
+    terminal: &[bool],
+    stop: &dyn Fn() -> bool,
+) -> Result<(Vec<bool>, Vec<u32>), Interrupted> {
+    forward(mdp, start, terminal, &Poller::new(stop))
+}
+
+pub(crate) fn forward(
+    mdp: &Mdp,
+    start: usize,
+    terminal: &[bool],
+    poll: &Poller<'_>,
+) -> Result<(Vec<bool>, Vec<u32>), Interrupted> {
     let n = mdp.n_states();
-    let mut seen = vec![false; n];
+    let mut seen = filled(n, false, poll)?;
     let mut order = Vec::new();
     seen[start] = true;
     order.push(start as u32);
     let mut head = 0;
     while head < order.len() {
+        poll.tick(1)?;
         let s = order[head] as usize;
         head += 1;
         if terminal[s] {
@@ -28,29 +54,54 @@ pub fn forward_reachable(mdp: &Mdp, start: usize, terminal: &[bool]) -> (Vec<boo
             });
         }
     }
-    (seen, order)
+    Ok((seen, order))
 }
 
 /// Backward breadth-first search from the `target` states: a state `s` with `allowed[s]` is
 /// added when one of its rows has an already added successor. Returns the mask of added
 /// states (targets included), the discovery order (by distance, then state index), per state
 /// the row through which it was added and the length of its shortest path to the target.
-pub fn backward_reachable(mdp: &Mdp, target: &[bool], allowed: &[bool]) -> Backward {
+pub fn backward_reachable(
+    mdp: &Mdp,
+    target: &[bool],
+    allowed: &[bool],
+    stop: &dyn Fn() -> bool,
+) -> Result<Backward, Interrupted> {
+    backward(mdp, target, allowed, &Poller::new(stop))
+}
+
+pub(crate) fn backward(
+    mdp: &Mdp,
+    target: &[bool],
+    allowed: &[bool],
+    poll: &Poller<'_>,
+) -> Result<Backward, Interrupted> {
     let n = mdp.n_states();
-    let pred = mdp.predecessors();
-    let mut seen = target.to_vec();
-    let mut via = vec![u32::MAX; n];
-    let mut dist = vec![u32::MAX; n];
-    let mut order: Vec<u32> = (0..n as u32).filter(|&s| target[s as usize]).collect();
+    let pred = mdp.predecessors(poll)?;
+    let mut seen = copied(target, poll)?;
+    let mut via = filled(n, u32::MAX, poll)?;
+    let mut dist = filled(n, u32::MAX, poll)?;
+    let mut order: Vec<u32> = Vec::new();
+    for (block, part) in target.chunks(BLOCK).enumerate() {
+        poll.tick(part.len())?;
+        let base = block * BLOCK;
+        order.extend(
+            part.iter()
+                .enumerate()
+                .filter(|(_, &t)| t)
+                .map(|(i, _)| (base + i) as u32),
+        );
+    }
     for &t in &order {
         dist[t as usize] = 0;
     }
     let mut head = 0;
     while head < order.len() {
+        poll.tick(1)?;
         let t = order[head] as usize;
         head += 1;
         for &r in &pred.rows[pred.ptr[t]..pred.ptr[t + 1]] {
-            let s = mdp.row_state(r as usize);
+            let s = mdp.row_state(pred, r as usize);
             if !seen[s] && allowed[s] {
                 seen[s] = true;
                 via[s] = r;
@@ -61,13 +112,62 @@ pub fn backward_reachable(mdp: &Mdp, target: &[bool], allowed: &[bool]) -> Backw
     }
     // Sort each breadth-first layer by state index: the same propagation order for
     // Gauss-Seidel, and neighbouring states stay close in memory.
-    order.sort_unstable_by_key(|&s| ((dist[s as usize] as u64) << 32) | s as u64);
-    Backward {
+    sort_layers(&mut order, &dist, n, poll)?;
+    Ok(Backward {
         seen,
         order,
         via,
         dist,
+    })
+}
+
+/// Scans of per-state arrays poll once per block of this many states.
+const BLOCK: usize = crate::stop::POLL_EVERY;
+
+/// Sorts every run of equal `dist` in `order` (a breadth-first discovery order, so the
+/// layers are contiguous) by state index, polling between layers. A layer of more than
+/// `n / 64` states is sorted by marking and scanning `0..n` (in blocks), so that no single
+/// uninterruptible sort handles more than `n / 64` states.
+fn sort_layers(
+    order: &mut [u32],
+    dist: &[u32],
+    n: usize,
+    poll: &Poller<'_>,
+) -> Result<(), Interrupted> {
+    let mut mark: Vec<bool> = Vec::new();
+    let mut a = 0;
+    while a < order.len() {
+        let d = dist[order[a] as usize];
+        let mut b = a + 1;
+        while b < order.len() && dist[order[b] as usize] == d {
+            b += 1;
+        }
+        let layer = &mut order[a..b];
+        poll.tick(layer.len())?;
+        if layer.len().saturating_mul(64) <= n {
+            layer.sort_unstable();
+        } else {
+            if mark.is_empty() {
+                mark = filled(n, false, poll)?;
+            }
+            for &s in layer.iter() {
+                mark[s as usize] = true;
+            }
+            let mut k = 0;
+            for (block, part) in mark.chunks_mut(BLOCK).enumerate() {
+                poll.tick(part.len())?;
+                for (i, m) in part.iter_mut().enumerate() {
+                    if *m {
+                        *m = false;
+                        layer[k] = (block * BLOCK + i) as u32;
+                        k += 1;
+                    }
+                }
+            }
+        }
+        a = b;
     }
+    Ok(())
 }
 
 /// The result of [`backward_reachable`].
@@ -94,19 +194,39 @@ pub fn prob1e(
     target: &[bool],
     reach: &[bool],
     reach_via: &[u32],
-) -> (Vec<bool>, Vec<u32>) {
+    stop: &dyn Fn() -> bool,
+) -> Result<(Vec<bool>, Vec<u32>), Interrupted> {
+    let poll = Poller::new(stop);
+    match prob1(mdp, target, reach, reach_via, &poll)? {
+        Some(r) => Ok(r),
+        None => Ok((copied(reach, &poll)?, copied(reach_via, &poll)?)),
+    }
+}
+
+/// The states of [`prob1e`] and their attractor rows.
+pub(crate) type Prob1 = (Vec<bool>, Vec<u32>);
+
+/// [`prob1e`]; `None` when the answer is `(reach, reach_via)` itself.
+pub(crate) fn prob1(
+    mdp: &Mdp,
+    target: &[bool],
+    reach: &[bool],
+    reach_via: &[u32],
+    poll: &Poller<'_>,
+) -> Result<Option<Prob1>, Interrupted> {
     if mdp.is_deterministic() {
-        return (reach.to_vec(), reach_via.to_vec());
+        return Ok(None);
     }
     let n = mdp.n_states();
-    let pred = mdp.predecessors();
-    let mut u = reach.to_vec();
-    let mut u_via = reach_via.to_vec();
+    let pred = mdp.predecessors(poll)?;
+    let mut u = copied(reach, poll)?;
+    let mut u_via = copied(reach_via, poll)?;
     let n_rows = mdp.n_rows();
     loop {
         // Rows staying inside u, computed once per round by one sequential pass.
-        let mut good = vec![false; n_rows];
+        let mut good = filled(n_rows, false, poll)?;
         for s in 0..n {
+            poll.tick(1)?;
             if u[s] {
                 for r in mdp.rows(s) {
                     let mut g = true;
@@ -115,22 +235,37 @@ pub fn prob1e(
                 }
             }
         }
-        if (0..n).all(|s| !u[s] || target[s] || mdp.rows(s).all(|r| good[r])) {
-            // No row leaves u: the backward search that found u is already an attractor.
-            return (u, u_via);
+        let mut closed = true;
+        for s in 0..n {
+            poll.tick(1)?;
+            if u[s] && !target[s] && !mdp.rows(s).all(|r| good[r]) {
+                closed = false;
+                break;
+            }
         }
-        let mut r_set = target.to_vec();
-        let mut via = vec![u32::MAX; n];
-        let mut queue: Vec<u32> = (0..n as u32).filter(|&s| target[s as usize]).collect();
+        if closed {
+            // No row leaves u: the backward search that found u is already an attractor.
+            return Ok(Some((u, u_via)));
+        }
+        let mut r_set = copied(target, poll)?;
+        let mut via = filled(n, u32::MAX, poll)?;
+        let mut queue: Vec<u32> = Vec::new();
+        for (s, &t) in target.iter().enumerate() {
+            poll.tick(1)?;
+            if t {
+                queue.push(s as u32);
+            }
+        }
         let mut head = 0;
         while head < queue.len() {
+            poll.tick(1)?;
             let t = queue[head] as usize;
             head += 1;
             for &r in &pred.rows[pred.ptr[t]..pred.ptr[t + 1]] {
                 if !good[r as usize] {
                     continue;
                 }
-                let s = mdp.row_state(r as usize);
+                let s = mdp.row_state(pred, r as usize);
                 if !r_set[s] && u[s] {
                     r_set[s] = true;
                     via[s] = r;
@@ -140,7 +275,7 @@ pub fn prob1e(
         }
         let u_size = u.iter().filter(|&&b| b).count();
         if queue.len() == u_size {
-            return (r_set, via);
+            return Ok(Some((r_set, via)));
         }
         u = r_set;
         u_via = via;
@@ -164,18 +299,63 @@ mod tests {
         .unwrap();
         let target = [false, true, false, false];
         let allowed = [true, false, true, true];
-        let b = backward_reachable(&mdp, &target, &allowed);
+        let b = backward_reachable(&mdp, &target, &allowed, &|| false).unwrap();
         assert_eq!(b.seen, vec![true, true, false, true]);
         assert_eq!(b.dist, vec![1, 0, u32::MAX, 1]);
-        let (p1, strat) = prob1e(&mdp, &target, &b.seen, &b.via);
+        let (p1, strat) = prob1e(&mdp, &target, &b.seen, &b.via, &|| false).unwrap();
         assert_eq!(p1, vec![false, true, false, true]);
         assert_eq!(strat[3], 4); // row 4 is state 3's second action, straight to the target
     }
 
     #[test]
+    fn large_layers_are_sorted_by_index() {
+        // A star: every state moves to state 0 (the target), so all others form one layer
+        // (sorted by marking and scanning); a chain 0 <- 1 <- ... gives one state per layer.
+        let n = 100_000usize;
+        let star = Mdp::from_successors(1, &vec![0i64; n], None).unwrap();
+        let mut target = vec![false; n];
+        target[0] = true;
+        let allowed = vec![true; n];
+        let b = backward_reachable(&star, &target, &allowed, &|| false).unwrap();
+        assert_eq!(b.order, (0..n as u32).collect::<Vec<_>>());
+        // Two layers interleaved in discovery order: 0 <- {odd} <- {even > 0}.
+        let succ: Vec<i64> = (0..n as i64)
+            .map(|s| {
+                if s == 0 || s % 2 == 1 {
+                    0
+                } else {
+                    n as i64 - 1 - (s % 1000)
+                }
+            })
+            .collect();
+        let two = Mdp::from_successors(1, &succ, None).unwrap();
+        let b = backward_reachable(&two, &target, &allowed, &|| false).unwrap();
+        let mut expect: Vec<u32> = vec![0];
+        for d in 1..=2u32 {
+            let mut layer: Vec<u32> = (1..n as u32).filter(|&s| b.dist[s as usize] == d).collect();
+            layer.sort_unstable();
+            expect.extend(layer);
+        }
+        assert_eq!(b.order, expect);
+    }
+
+    #[test]
+    fn analyses_stop_when_the_flag_rises() {
+        let n = 300_000usize;
+        let succ: Vec<i64> = (0..n as i64).map(|s| (s + 1) % n as i64).collect();
+        let ring = Mdp::from_successors(1, &succ, None).unwrap();
+        let mut target = vec![false; n];
+        target[0] = true;
+        let allowed = vec![true; n];
+        let terminal = vec![false; n];
+        assert!(forward_reachable(&ring, 1, &terminal, &|| true).is_err());
+        assert!(backward_reachable(&ring, &target, &allowed, &|| true).is_err());
+    }
+
+    #[test]
     fn forward_stops_at_terminals() {
         let mdp = Mdp::from_successors(1, &[1, 2, 2], None).unwrap();
-        let (seen, order) = forward_reachable(&mdp, 0, &[false, true, false]);
+        let (seen, order) = forward_reachable(&mdp, 0, &[false, true, false], &|| false).unwrap();
         assert_eq!(seen, vec![true, true, false]);
         assert_eq!(order, vec![0, 1]);
     }

@@ -2,7 +2,9 @@
 //! planning with state abstractions.
 //!
 //! Pure Rust (no Python); the bindings live in the `apmdp-py` crate. The core takes flat
-//! arrays and knows nothing about LTL or names.
+//! arrays and knows nothing about LTL or names. Every call that can run long takes the
+//! caller's stop flag (`&dyn Fn() -> bool`, `&|| false` for none) and polls it often
+//! enough to end within milliseconds at any moment (see [`stop`]).
 //!
 //! ```
 //! use apmdp_core::{solve, Mdp, Objective, Options, Problem};
@@ -21,13 +23,17 @@ pub mod graph;
 pub mod mdp;
 pub mod plan;
 pub mod product;
+pub mod stop;
 pub mod vi;
 
 pub use error::{ModelError, SolveError};
 pub use mdp::{Mdp, Transitions};
-pub use plan::{extract_plan, Plan};
+pub use plan::{extract_plan, extract_plan_with_stop, Plan};
 pub use product::{build_product, Automaton, Product};
-pub use vi::{solve, Init, Method, Objective, Options, Order, Problem, Solution, Status};
+pub use stop::{Interrupted, POLL_EVERY};
+pub use vi::{
+    solve, Init, Method, Objective, Options, Order, Problem, Solution, Status, MAX_THREADS,
+};
 
 /// The crate version.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

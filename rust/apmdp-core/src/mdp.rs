@@ -4,12 +4,16 @@ use std::ops::Range;
 use std::sync::OnceLock;
 
 use crate::error::ModelError;
+use crate::stop::{copied, filled, Interrupted, Poller};
 
 /// Largest supported number of states, rows or entries (ids are stored as `u32`).
 pub const MAX_IDS: usize = u32::MAX as usize - 1;
 
 /// Probabilities of a row must sum to 1 within this tolerance.
 pub const ROW_SUM_TOL: f64 = 1e-9;
+
+/// Block length of scans that poll the stop flag once per block.
+const POLL_BLOCK: usize = crate::stop::POLL_EVERY;
 
 /// The transition structure of an [`Mdp`].
 #[derive(Debug, Clone)]
@@ -57,12 +61,14 @@ pub(crate) struct PackedProbs {
 }
 
 impl PackedProbs {
-    fn new(prob: &[f64]) -> Option<Self> {
+    /// `Ok(None)` when there are more than 65536 distinct values.
+    fn new(prob: &[f64], poll: &Poller<'_>) -> Result<Option<Self>, Interrupted> {
         let mut index: rustc_hash::FxHashMap<u64, u16> = rustc_hash::FxHashMap::default();
         let mut table = Vec::new();
         let mut idx = Vec::with_capacity(prob.len());
         let mut recent = [(u64::MAX, 0u16); 4];
         for &p in prob {
+            poll.tick(1)?;
             let bits = p.to_bits();
             if let Some(&(_, i)) = recent.iter().find(|(b, _)| *b == bits) {
                 idx.push(i);
@@ -72,7 +78,7 @@ impl PackedProbs {
                 Some(&i) => i,
                 None => {
                     if table.len() > u16::MAX as usize {
-                        return None;
+                        return Ok(None);
                     }
                     let i = table.len() as u16;
                     index.insert(bits, i);
@@ -84,7 +90,7 @@ impl PackedProbs {
             recent[0] = (bits, i);
             idx.push(i);
         }
-        Some(PackedProbs { table, idx })
+        Ok(Some(PackedProbs { table, idx }))
     }
 }
 
@@ -112,11 +118,13 @@ fn to_ptr(
     v: &[i64],
     of: &'static str,
     end: usize,
+    poll: &Poller<'_>,
 ) -> Result<Vec<usize>, ModelError> {
     if v[0] != 0 {
         return Err(ModelError::PointerStart { field, got: v[0] });
     }
     for i in 1..v.len() {
+        poll.tick(1)?;
         if v[i] < v[i - 1] {
             return Err(ModelError::NotMonotone {
                 field,
@@ -138,7 +146,11 @@ fn to_ptr(
     Ok(v.iter().map(|&x| x as usize).collect())
 }
 
-fn check_cost(cost: Option<&[f64]>, n_rows: usize) -> Result<Option<Vec<f64>>, ModelError> {
+fn check_cost(
+    cost: Option<&[f64]>,
+    n_rows: usize,
+    poll: &Poller<'_>,
+) -> Result<Option<Vec<f64>>, ModelError> {
     match cost {
         None => Ok(None),
         Some(c) => {
@@ -149,13 +161,16 @@ fn check_cost(cost: Option<&[f64]>, n_rows: usize) -> Result<Option<Vec<f64>>, M
                     expected: n_rows,
                 });
             }
-            if let Some((i, &x)) = c.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-                return Err(ModelError::BadNumber {
-                    field: "cost",
-                    index: i,
-                    value: x,
-                    expected: "expected a finite number",
-                });
+            for (block, part) in c.chunks(POLL_BLOCK).enumerate() {
+                poll.tick(part.len())?;
+                if let Some((i, &x)) = part.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+                    return Err(ModelError::BadNumber {
+                        field: "cost",
+                        index: block * POLL_BLOCK + i,
+                        value: x,
+                        expected: "expected a finite number",
+                    });
+                }
             }
             Ok(Some(c.to_vec()))
         }
@@ -188,6 +203,20 @@ impl Mdp {
         prob: &[f64],
         cost: Option<&[f64]>,
     ) -> Result<Self, ModelError> {
+        Self::from_csr_with_stop(state_ptr, row_ptr, col, prob, cost, &|| false)
+    }
+
+    /// [`Mdp::from_csr`], polling `stop` (see [`crate::stop`]): fails with
+    /// [`ModelError::Interrupted`] once it returns true.
+    pub fn from_csr_with_stop(
+        state_ptr: &[i64],
+        row_ptr: &[i64],
+        col: &[i64],
+        prob: &[f64],
+        cost: Option<&[f64]>,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Self, ModelError> {
+        let poll = Poller::new(stop);
         if state_ptr.len() < 2 {
             return Err(ModelError::Empty { field: "state_ptr" });
         }
@@ -221,8 +250,10 @@ impl Mdp {
             state_ptr,
             "row_ptr - 1 (the number of rows)",
             n_rows,
+            &poll,
         )?;
         for s in 0..n_states {
+            poll.tick(1)?;
             if sp[s + 1] == sp[s] {
                 return Err(ModelError::NoActions {
                     state: s,
@@ -231,12 +262,13 @@ impl Mdp {
                 });
             }
         }
-        let rp = to_ptr("row_ptr", row_ptr, "col", col.len())?;
+        let rp = to_ptr("row_ptr", row_ptr, "col", col.len(), &poll)?;
         let mut new_rp = Vec::with_capacity(rp.len());
         let mut new_col = Vec::with_capacity(col.len());
         let mut new_prob = Vec::with_capacity(prob.len());
         new_rp.push(0usize);
         for r in 0..n_rows {
+            poll.tick(rp[r + 1] - rp[r] + 1)?;
             if rp[r + 1] == rp[r] {
                 return Err(ModelError::NoSuccessors {
                     row: r,
@@ -274,7 +306,7 @@ impl Mdp {
             }
             new_rp.push(new_col.len());
         }
-        let cost = check_cost(cost, n_rows)?;
+        let cost = check_cost(cost, n_rows, &poll)?;
         Ok(Mdp {
             n_states,
             trans: Transitions::Sparse {
@@ -296,6 +328,18 @@ impl Mdp {
         succ: &[i64],
         cost: Option<&[f64]>,
     ) -> Result<Self, ModelError> {
+        Self::from_successors_with_stop(n_actions, succ, cost, &|| false)
+    }
+
+    /// [`Mdp::from_successors`], polling `stop` (see [`crate::stop`]): fails with
+    /// [`ModelError::Interrupted`] once it returns true.
+    pub fn from_successors_with_stop(
+        n_actions: usize,
+        succ: &[i64],
+        cost: Option<&[f64]>,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Self, ModelError> {
+        let poll = Poller::new(stop);
         if n_actions == 0 {
             return Err(ModelError::BadScalar {
                 field: "n_actions",
@@ -323,6 +367,7 @@ impl Mdp {
         }
         let mut out = Vec::with_capacity(succ.len());
         for (i, &t) in succ.iter().enumerate() {
+            poll.tick(1)?;
             if t < 0 || t as usize >= n_states {
                 return Err(ModelError::SuccessorOutOfRange {
                     row: i,
@@ -333,7 +378,7 @@ impl Mdp {
             }
             out.push(t as u32);
         }
-        let cost = check_cost(cost, succ.len())?;
+        let cost = check_cost(cost, succ.len(), &poll)?;
         Ok(Mdp {
             n_states,
             trans: Transitions::Deterministic {
@@ -440,57 +485,72 @@ impl Mdp {
     /// The probabilities of a sparse model as 16-bit indices into a table of distinct
     /// values, built once on first use; `None` for deterministic models and when there are
     /// more than 65536 distinct probabilities.
-    pub(crate) fn packed_probs(&self) -> Option<&PackedProbs> {
-        self.packed
-            .get_or_init(|| match &self.trans {
-                Transitions::Sparse { prob, .. } => PackedProbs::new(prob),
-                Transitions::Deterministic { .. } => None,
-            })
-            .as_ref()
+    pub(crate) fn packed_probs(
+        &self,
+        poll: &Poller<'_>,
+    ) -> Result<Option<&PackedProbs>, Interrupted> {
+        if let Some(p) = self.packed.get() {
+            return Ok(p.as_ref());
+        }
+        let built = match &self.trans {
+            Transitions::Sparse { prob, .. } => PackedProbs::new(prob, poll)?,
+            Transitions::Deterministic { .. } => None,
+        };
+        Ok(self.packed.get_or_init(|| built).as_ref())
     }
 
-    pub(crate) fn predecessors(&self) -> &Predecessors {
-        self.preds.get_or_init(|| self.build_predecessors())
+    /// The predecessor lists, built on first use (polling the stop flag).
+    pub(crate) fn predecessors(&self, poll: &Poller<'_>) -> Result<&Predecessors, Interrupted> {
+        if let Some(p) = self.preds.get() {
+            return Ok(p);
+        }
+        let built = self.build_predecessors(poll)?;
+        Ok(self.preds.get_or_init(|| built))
     }
 
-    /// The state owning `row`.
+    /// The state owning `row`; for sparse models [`Mdp::predecessors`] must have been
+    /// built.
     #[inline(always)]
-    pub(crate) fn row_state(&self, row: usize) -> usize {
+    pub(crate) fn row_state(&self, pred: &Predecessors, row: usize) -> usize {
         match &self.trans {
             Transitions::Deterministic { n_actions, .. } => row / n_actions,
-            Transitions::Sparse { .. } => self.predecessors().row_state[row] as usize,
+            Transitions::Sparse { .. } => pred.row_state[row] as usize,
         }
     }
 
-    fn build_predecessors(&self) -> Predecessors {
+    fn build_predecessors(&self, poll: &Poller<'_>) -> Result<Predecessors, Interrupted> {
         let n = self.n_states;
         let n_rows = self.n_rows();
-        let mut count = vec![0usize; n + 1];
+        let mut count = filled(n + 1, 0usize, poll)?;
         let mut row_state = Vec::new();
         if let Transitions::Sparse { state_ptr, .. } = &self.trans {
-            row_state = vec![0u32; n_rows];
+            row_state = filled(n_rows, 0u32, poll)?;
             for s in 0..n {
+                poll.tick(1)?;
                 row_state[state_ptr[s]..state_ptr[s + 1]].fill(s as u32);
             }
         }
         for r in 0..n_rows {
+            poll.tick(1)?;
             self.for_each_successor(r, |t, _| count[t + 1] += 1);
         }
         for t in 0..n {
+            poll.at(t)?;
             count[t + 1] += count[t];
         }
-        let mut fill = count.clone();
-        let mut rows = vec![0u32; count[n]];
+        let mut fill = copied(&count, poll)?;
+        let mut rows = filled(count[n], 0u32, poll)?;
         for r in 0..n_rows {
+            poll.tick(1)?;
             self.for_each_successor(r, |t, _| {
                 rows[fill[t]] = r as u32;
                 fill[t] += 1;
             });
         }
-        Predecessors {
+        Ok(Predecessors {
             ptr: count,
             rows,
             row_state,
-        }
+        })
     }
 }

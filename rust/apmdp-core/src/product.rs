@@ -8,6 +8,7 @@ use rustc_hash::FxHashMap;
 
 use crate::error::ModelError;
 use crate::mdp::{Mdp, Transitions, MAX_IDS};
+use crate::stop::Poller;
 
 /// A deterministic automaton over letter ids, as flat arrays.
 #[derive(Debug, Clone, Copy)]
@@ -40,8 +41,24 @@ pub struct Product {
     pub rejecting: Vec<bool>,
 }
 
-/// Dense index up to this many (state, q) pairs, a hash map beyond.
+/// Dense index up to this many (state, q) pairs (and at most 16 per allowed product
+/// state), a hash map beyond.
 const DENSE_LIMIT: usize = 1 << 26;
+
+/// Makes room for `extra` more entries in `v`, refusing (instead of aborting the process)
+/// when the memory cannot be had.
+#[inline(always)]
+fn reserve<T>(v: &mut Vec<T>, extra: usize, field: &'static str) -> Result<(), ModelError> {
+    if v.capacity() - v.len() >= extra {
+        return Ok(());
+    }
+    let more = extra.max(v.len()).max(1024);
+    v.try_reserve(more).map_err(|_| ModelError::OutOfMemory {
+        field,
+        count: more,
+        bytes: more.saturating_mul(std::mem::size_of::<T>()),
+    })
+}
 
 enum Index {
     Dense { n_q: usize, id: Vec<u32> },
@@ -79,6 +96,7 @@ fn validate(
     letters: &[i64],
     aut: &Automaton<'_>,
     s0: usize,
+    poll: &Poller<'_>,
 ) -> Result<usize, ModelError> {
     let n = world.n_states();
     if letters.len() != n {
@@ -107,6 +125,7 @@ fn validate(
     }
     let n_q = aut.delta.len() / aut.n_letters;
     for (i, &l) in letters.iter().enumerate() {
+        poll.tick(1)?;
         if l < 0 || l as usize >= aut.n_letters {
             return Err(ModelError::IndexOutOfRange {
                 field: "letter_of_state",
@@ -117,6 +136,7 @@ fn validate(
         }
     }
     for (i, &q) in aut.delta.iter().enumerate() {
+        poll.tick(1)?;
         if q < 0 || q as usize >= n_q {
             return Err(ModelError::IndexOutOfRange {
                 field: "delta",
@@ -161,8 +181,10 @@ fn validate(
 
 /// Builds the reachable product of `world` with `aut` from world state `s0`, breadth first
 /// (product ids in discovery order). `letters[s]` is the letter id of world state `s`.
-/// Fails when more than `max_states` product states are reachable; returns `Ok(None)`
-/// when `stop` (polled every 65536 product states) returns true.
+/// Fails with [`ModelError::TooLarge`] when more than `max_states` product states are
+/// reachable, with [`ModelError::OutOfMemory`] when the product's arrays cannot be
+/// allocated, and with [`ModelError::Interrupted`] once `stop` (polled as
+/// [`crate::stop`] describes) returns true.
 ///
 /// ```
 /// use apmdp_core::{build_product, Automaton, Mdp};
@@ -170,7 +192,7 @@ fn validate(
 /// let world = Mdp::from_successors(2, &[0, 1, 0, 2, 1, 2], None).unwrap();
 /// // "F b": q0 --b--> q1 (accepting).
 /// let aut = Automaton { delta: &[0, 1, 1, 1], n_letters: 2, q0: 0, accepting: &[false, true], rejecting: &[false, false] };
-/// let p = build_product(&world, &[0, 0, 1], &aut, 0, 1000, &|| false).unwrap().unwrap();
+/// let p = build_product(&world, &[0, 0, 1], &aut, 0, 1000, &|| false).unwrap();
 /// assert_eq!(p.mdp.n_states(), 3);
 /// assert_eq!(p.accepting, vec![false, false, true]);
 /// ```
@@ -181,13 +203,15 @@ pub fn build_product(
     s0: usize,
     max_states: usize,
     stop: &dyn Fn() -> bool,
-) -> Result<Option<Product>, ModelError> {
-    let n_q = validate(world, letters, aut, s0)?;
+) -> Result<Product, ModelError> {
+    let poll = Poller::new(stop);
+    let n_q = validate(world, letters, aut, s0, &poll)?;
     let n = world.n_states();
-    let max_states = max_states.min(MAX_IDS);
+    let max_states = max_states.clamp(1, MAX_IDS);
     let nl = aut.n_letters;
     let step = |q: usize, s: usize| aut.delta[q * nl + letters[s] as usize] as usize;
-    let mut index = if n.saturating_mul(n_q) <= DENSE_LIMIT {
+    let pairs = n.saturating_mul(n_q);
+    let mut index = if pairs <= DENSE_LIMIT.min(max_states.saturating_mul(16)) {
         Index::Dense {
             n_q,
             id: vec![u32::MAX; n * n_q],
@@ -221,6 +245,8 @@ pub fn build_product(
                 if p_state.len() >= max_states {
                     return Err(too_large(p_state.len() + 1));
                 }
+                reserve(&mut p_state, 1, "product states")?;
+                reserve(&mut p_q, 1, "product states")?;
                 p_state.push(s2 as u32);
                 p_q.push(q2 as u32);
             }
@@ -233,14 +259,14 @@ pub fn build_product(
             let mut out: Vec<u32> = Vec::new();
             let mut cost = world.cost().map(|_| Vec::<f64>::new());
             while head < p_state.len() {
-                if head % 65536 == 0 && stop() {
-                    return Ok(None);
-                }
+                poll.tick(k)?;
                 let s = p_state[head] as usize;
                 let q = p_q[head] as usize;
                 let me = head as u32;
                 head += 1;
+                reserve(&mut out, k, "product rows")?;
                 if let (Some(c), Some(wc)) = (cost.as_mut(), world.cost()) {
+                    reserve(c, k, "product costs")?;
                     c.extend_from_slice(&wc[s * k..(s + 1) * k]);
                 }
                 if terminal_q(q) {
@@ -272,14 +298,18 @@ pub fn build_product(
             let mut pp: Vec<f64> = Vec::new();
             let mut cost = world.cost().map(|_| Vec::<f64>::new());
             while head < p_state.len() {
-                if head % 65536 == 0 && stop() {
-                    return Ok(None);
-                }
                 let s = p_state[head] as usize;
                 let q = p_q[head] as usize;
                 let me = head as u32;
                 head += 1;
+                let (r0, r1) = (state_ptr[s], state_ptr[s + 1]);
+                let entries = row_ptr[r1] - row_ptr[r0];
+                poll.tick(entries + 1)?;
+                reserve(&mut rp, r1 - r0, "product rows")?;
+                reserve(&mut pc, entries, "product entries")?;
+                reserve(&mut pp, entries, "product entries")?;
                 if let (Some(c), Some(wc)) = (cost.as_mut(), world.cost()) {
+                    reserve(c, r1 - r0, "product costs")?;
                     c.extend_from_slice(&wc[state_ptr[s]..state_ptr[s + 1]]);
                 }
                 for r in state_ptr[s]..state_ptr[s + 1] {
@@ -298,6 +328,7 @@ pub fn build_product(
                     }
                     rp.push(pc.len());
                 }
+                reserve(&mut sp, 1, "product states")?;
                 sp.push(rp.len() - 1);
             }
             (
@@ -314,13 +345,13 @@ pub fn build_product(
     let n_p = p_state.len();
     let accepting = p_q.iter().map(|&q| aut.accepting[q as usize]).collect();
     let rejecting = p_q.iter().map(|&q| aut.rejecting[q as usize]).collect();
-    Ok(Some(Product {
+    Ok(Product {
         mdp: Mdp::from_parts(n_p, trans, cost),
         state: p_state,
         q: p_q,
         accepting,
         rejecting,
-    }))
+    })
 }
 
 #[cfg(test)]
@@ -355,10 +386,36 @@ mod tests {
         assert_eq!(
             build_product(&world, &[0, 0, 0], &aut, 0, 3, &|| false)
                 .unwrap()
-                .unwrap()
                 .mdp
                 .n_states(),
             3
         );
+    }
+
+    #[test]
+    fn stop_flag_ends_a_large_build() {
+        // A ring of 300,000 cells, one letter, one automaton state: 300,000 product states.
+        let n = 300_000i64;
+        let succ: Vec<i64> = (0..n).map(|s| (s + 1) % n).collect();
+        let world = Mdp::from_successors(1, &succ, None).unwrap();
+        let aut = Automaton {
+            delta: &[0],
+            n_letters: 1,
+            q0: 0,
+            accepting: &[false],
+            rejecting: &[false],
+        };
+        let letters = vec![0i64; n as usize];
+        let calls = std::cell::Cell::new(0u32);
+        // Raised at the third poll: inside the breadth-first expansion.
+        let stop = || {
+            calls.set(calls.get() + 1);
+            calls.get() >= 3
+        };
+        let err = build_product(&world, &letters, &aut, 0, 1 << 20, &stop).unwrap_err();
+        assert_eq!(err, ModelError::Interrupted);
+        assert_eq!(calls.get(), 3);
+        let p = build_product(&world, &letters, &aut, 0, 1 << 20, &|| false).unwrap();
+        assert_eq!(p.mdp.n_states(), n as usize);
     }
 }

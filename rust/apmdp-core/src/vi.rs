@@ -7,9 +7,13 @@ use std::time::{Duration, Instant};
 use rayon::prelude::*;
 
 use crate::error::SolveError;
-use crate::graph::{backward_reachable, forward_reachable, prob1e};
+use crate::graph::{backward, forward, prob1};
 use crate::mdp::{Mdp, Transitions};
-use crate::plan::{extract_plan, Plan};
+use crate::plan::{extract, Plan};
+use crate::stop::{collect, copied, filled, in_blocks, Interrupted, Poller, POLL_EVERY};
+
+/// Most worker threads a solve accepts (`Options::n_threads`).
+pub const MAX_THREADS: usize = 1024;
 
 /// What to optimise.
 #[derive(Debug, Clone, Copy)]
@@ -108,13 +112,18 @@ pub struct Options<'a> {
     pub order: Order<'a>,
     /// Initial values.
     pub init: Init<'a>,
-    /// Worker threads for parallel (Jacobi) sweeps; 0 = rayon's default.
+    /// Worker threads for parallel (Jacobi) sweeps; 0 = rayon's global pool (all cores).
+    /// At most [`MAX_THREADS`]; a pool never gets more threads than the machine's
+    /// available parallelism or than there are blocks of 4096 updated states.
     pub n_threads: usize,
     /// Jacobi sweeps run in parallel when they update at least this many states.
     pub parallel_threshold: usize,
-    /// Wall-clock budget; past it the solve stops with [`Status::Interrupted`].
+    /// Wall-clock budget, counted from the call; checked before and inside every sweep
+    /// (the graph analyses before the sweeps are not cut short). Past it the solve stops
+    /// with [`Status::Interrupted`].
     pub time_limit: Option<Duration>,
-    /// Step cap of the extracted plan.
+    /// Step cap of the extracted plan (effectively at most the number of states: see
+    /// [`extract_plan`](crate::extract_plan)).
     pub max_plan_steps: usize,
     /// Gauss-Seidel over at least this many states in an order other than ascending index
     /// runs on a copy of the model renumbered in sweep order (same arithmetic, same
@@ -146,7 +155,8 @@ pub enum Status {
     Converged,
     /// The sweep cap was reached first.
     SweepCap,
-    /// The stop flag was raised or the time limit passed.
+    /// The time limit passed (the stop flag instead fails the solve with
+    /// [`SolveError::Interrupted`]).
     Interrupted,
 }
 
@@ -159,9 +169,10 @@ pub struct Solution {
     /// Chosen action (index among the state's rows) per state; -1 for terminal, unsolvable
     /// and unconsidered states.
     pub policy: Vec<i32>,
-    /// Sweeps run.
+    /// Sweeps run (the last one partly, when the time limit cut a Gauss-Seidel sweep).
     pub sweeps: u64,
-    /// Bellman updates of single states performed.
+    /// Bellman updates of single states performed (`sweeps * n_updated`, unless the time
+    /// limit cut the last sweep).
     pub backups: u64,
     /// The paper-compatible count: sweeps x considered states (terminals included).
     pub backups_paper: u64,
@@ -366,55 +377,73 @@ fn sweep_gs<T: Tr, B: Backup>(tr: &T, b: &B, order: &[u32], v: &mut [f64]) -> f6
 
 const CHUNK: usize = 4096;
 
-fn sweep_jacobi<T: Tr, B: Backup>(
+/// Sweeps run over blocks of this many states, polling the stop flag and the time limit
+/// between blocks (parallel Jacobi sweeps: 8 times as many).
+const SWEEP_BLOCK: usize = POLL_EVERY;
+
+/// Where parallel Jacobi sweeps run.
+enum Par {
+    /// Sequentially, on the calling thread.
+    Off,
+    /// On rayon's global pool.
+    Global,
+    /// On a pool of its own size.
+    Pool(rayon::ThreadPool),
+}
+
+/// One block of a Jacobi sweep: new values of `order`'s states from `old`, into `out`.
+fn jacobi_block<T: Tr, B: Backup>(
     tr: &T,
     b: &B,
     order: &[u32],
-    v: &mut [f64],
-    buf: &mut [f64],
-    parallel: bool,
+    old: &[f64],
+    out: &mut [f64],
+    par: &Par,
 ) -> f64 {
-    let res = {
-        let old: &[f64] = v;
-        let work = |(nc, oc): (&mut [f64], &[u32])| -> f64 {
-            let mut r: f64 = 0.0;
-            for (x, &s) in nc.iter_mut().zip(oc) {
-                let s = s as usize;
-                let new = best_q(tr, b, s, old);
-                let d = (new - old[s]).abs();
-                if d > r {
-                    r = d;
-                }
-                *x = new;
+    let work = |(nc, oc): (&mut [f64], &[u32])| -> f64 {
+        let mut r: f64 = 0.0;
+        for (x, &s) in nc.iter_mut().zip(oc) {
+            let s = s as usize;
+            let new = best_q(tr, b, s, old);
+            let d = (new - old[s]).abs();
+            if d > r {
+                r = d;
             }
-            r
-        };
-        if parallel {
-            buf.par_chunks_mut(CHUNK)
-                .zip(order.par_chunks(CHUNK))
-                .map(work)
-                .reduce(|| 0.0, f64::max)
-        } else {
-            work((buf, order))
+            *x = new;
         }
+        r
     };
-    for (&x, &s) in buf.iter().zip(order) {
-        v[s as usize] = x;
+    let parallel = |out: &mut [f64]| {
+        out.par_chunks_mut(CHUNK)
+            .zip(order.par_chunks(CHUNK))
+            .map(&work)
+            .reduce(|| 0.0, f64::max)
+    };
+    match par {
+        Par::Off => work((out, order)),
+        Par::Global => parallel(out),
+        Par::Pool(p) => p.install(|| parallel(out)),
     }
-    res
 }
 
-struct Control<'a> {
+struct Control<'a, 'p> {
     tol: f64,
     max_sweeps: u64,
     method: Method,
-    pool: Option<&'a rayon::ThreadPool>,
-    stop: &'a dyn Fn() -> bool,
+    par: &'a Par,
+    poll: &'a Poller<'p>,
     deadline: Option<Instant>,
+}
+
+impl Control<'_, '_> {
+    fn past_deadline(&self) -> bool {
+        self.deadline.is_some_and(|d| Instant::now() >= d)
+    }
 }
 
 struct Run {
     sweeps: u64,
+    backups: u64,
     residual: f64,
     status: Status,
     /// Greedy action of each state of the order, aligned with it.
@@ -426,45 +455,72 @@ fn iterate<T: Tr, B: Backup>(
     b: &B,
     order: &[u32],
     values: &mut [f64],
-    ctl: &Control<'_>,
-) -> Run {
+    ctl: &Control<'_, '_>,
+) -> Result<Run, Interrupted> {
+    let m = order.len();
     let mut sweeps = 0u64;
+    let mut backups = 0u64;
     // As the reference, at least one sweep runs (even when every state is terminal).
     let mut residual = f64::INFINITY;
-    let mut buf = if ctl.method == Method::Jacobi {
-        vec![0.0; order.len()]
+    let jacobi = ctl.method == Method::Jacobi;
+    let mut buf = if jacobi {
+        filled(m, 0.0, ctl.poll)?
     } else {
         Vec::new()
     };
-    let status = loop {
+    let block = match ctl.par {
+        Par::Off => SWEEP_BLOCK,
+        _ => SWEEP_BLOCK * 8,
+    };
+    let status = 'sweeps: loop {
         if residual <= ctl.tol {
             break Status::Converged;
         }
         if sweeps >= ctl.max_sweeps {
             break Status::SweepCap;
         }
-        if (ctl.stop)() || ctl.deadline.is_some_and(|d| Instant::now() >= d) {
+        if ctl.past_deadline() {
             break Status::Interrupted;
         }
-        residual = match ctl.method {
-            Method::GaussSeidel => sweep_gs(tr, b, order, values),
-            Method::Jacobi => match ctl.pool {
-                Some(p) => p.install(|| sweep_jacobi(tr, b, order, values, &mut buf, true)),
-                None => sweep_jacobi(tr, b, order, values, &mut buf, false),
-            },
-        };
+        let mut res: f64 = 0.0;
+        let mut a = 0;
+        while a < m {
+            let e = (a + block).min(m);
+            ctl.poll.tick(e - a)?;
+            if a > 0 && ctl.past_deadline() {
+                if !jacobi {
+                    // Gauss-Seidel updated a prefix of the order in place: keep it.
+                    sweeps += 1;
+                    backups += a as u64;
+                }
+                break 'sweeps Status::Interrupted;
+            }
+            let r = if jacobi {
+                jacobi_block(tr, b, &order[a..e], values, &mut buf[a..e], ctl.par)
+            } else {
+                sweep_gs(tr, b, &order[a..e], values)
+            };
+            res = res.max(r);
+            a = e;
+        }
+        if jacobi {
+            for (i, (&x, &s)) in buf.iter().zip(order).enumerate() {
+                ctl.poll.at(i)?;
+                values[s as usize] = x;
+            }
+        }
+        residual = res;
         sweeps += 1;
+        backups += m as u64;
     };
-    let policy = order
-        .iter()
-        .map(|&s| greedy(tr, b, s as usize, values))
-        .collect();
-    Run {
+    let policy = collect(m, ctl.poll, |i| greedy(tr, b, order[i] as usize, values))?;
+    Ok(Run {
         sweeps,
+        backups,
         residual,
         status,
         policy,
-    }
+    })
 }
 
 enum LocalTrans {
@@ -505,40 +561,64 @@ impl Local {
         cost: Option<&[f64]>,
         row_reward: Option<&[f64]>,
         arrival: Option<&[f64]>,
-    ) -> Self {
+        poll: &Poller<'_>,
+    ) -> Result<Self, Interrupted> {
         let n = mdp.n_states();
         let m = order.len();
         // Local ids: the updated states in sweep order, then every other state.
-        let mut local_of = vec![u32::MAX; n];
+        let mut local_of = filled(n, u32::MAX, poll)?;
         for (i, &s) in order.iter().enumerate() {
+            poll.at(i)?;
             local_of[s as usize] = i as u32;
         }
-        let mut orig: Vec<u32> = order.to_vec();
+        let mut orig: Vec<u32> = Vec::with_capacity(n);
+        in_blocks(m, POLL_EVERY, poll, |a, b| {
+            orig.extend_from_slice(&order[a..b])
+        })?;
         for (s, l) in local_of.iter_mut().enumerate() {
+            poll.at(s)?;
             if *l == u32::MAX {
                 *l = orig.len() as u32;
                 orig.push(s as u32);
             }
         }
-        // Local row ranges (prefix sums) and every local row's global id.
+        // Local row ranges (prefix sums).
         let mut sp = Vec::with_capacity(m + 1);
         sp.push(0usize);
-        let mut grow = Vec::new();
-        for &s in order {
-            grow.extend(mdp.rows(s as usize));
-            sp.push(grow.len());
+        for (i, &s) in order.iter().enumerate() {
+            poll.at(i)?;
+            sp.push(sp[i] + mdp.rows(s as usize).len());
         }
-        let gather = |src: &[f64]| -> Vec<f64> { grow.iter().map(|&r| src[r]).collect() };
-        let lcost = cost.map(gather);
-        let lrr = row_reward.map(gather);
+        // A per-row array in local row order.
+        let gather = |src: &[f64]| -> Result<Vec<f64>, Interrupted> {
+            let mut out = Vec::with_capacity(sp[m]);
+            for (i, &s) in order.iter().enumerate() {
+                poll.at(i)?;
+                out.extend_from_slice(&src[mdp.rows(s as usize)]);
+            }
+            Ok(out)
+        };
+        let lcost = cost.map(gather).transpose()?;
+        let lrr = row_reward.map(gather).transpose()?;
         let trans = match mdp.transitions() {
-            Transitions::Deterministic { n_actions, succ } => LocalTrans::Det {
-                k: *n_actions,
-                succ: grow
-                    .par_iter()
-                    .map(|&r| local_of[succ[r] as usize])
-                    .collect(),
-            },
+            Transitions::Deterministic { n_actions, succ } => {
+                // Local row i * k + a is global row order[i] * k + a.
+                let k = *n_actions;
+                let mut lsucc = filled(m * k, 0u32, poll)?;
+                let per = (PAR_BLOCK / k).max(1);
+                in_blocks(m, per, poll, |a, b| {
+                    lsucc[a * k..b * k]
+                        .par_chunks_mut(k)
+                        .zip(order[a..b].par_iter())
+                        .for_each(|(dst, &s)| {
+                            let g = s as usize * k;
+                            for (d, &t) in dst.iter_mut().zip(&succ[g..g + k]) {
+                                *d = local_of[t as usize];
+                            }
+                        })
+                })?;
+                LocalTrans::Det { k, succ: lsucc }
+            }
             Transitions::Sparse {
                 state_ptr,
                 row_ptr,
@@ -549,19 +629,22 @@ impl Local {
                 // random read of the global pointers per state, none per row).
                 let mut ebase = Vec::with_capacity(m + 1);
                 ebase.push(0usize);
-                for &s in order {
+                for (i, &s) in order.iter().enumerate() {
+                    poll.at(i)?;
                     let s = s as usize;
                     let e = row_ptr[state_ptr[s + 1]] - row_ptr[state_ptr[s]];
                     ebase.push(ebase[ebase.len() - 1] + e);
                 }
                 let total = ebase[m];
                 let n_local_rows = sp[m];
-                let packed = mdp.packed_probs().filter(|_| total <= u32::MAX as usize);
-                let mut lcol = vec![0u32; total];
-                let mut lrp = vec![0usize; n_local_rows + 1];
+                let packed = mdp
+                    .packed_probs(poll)?
+                    .filter(|_| total <= u32::MAX as usize);
+                let mut lcol = filled(total, 0u32, poll)?;
+                let mut lrp = filled(n_local_rows + 1, 0usize, poll)?;
                 lrp[n_local_rows] = total;
-                let mut lpidx = vec![0u16; if packed.is_some() { total } else { 0 }];
-                let mut lprob = vec![0f64; if packed.is_some() { 0 } else { total }];
+                let mut lpidx = filled(if packed.is_some() { total } else { 0 }, 0u16, poll)?;
+                let mut lprob = filled(if packed.is_some() { 0 } else { total }, 0f64, poll)?;
                 // Blocks of states, each writing its own disjoint slices.
                 const BLOCK: usize = 1 << 12;
                 let bounds: Vec<(usize, usize)> = (0..m)
@@ -593,34 +676,46 @@ impl Local {
                 } else {
                     split(&mut lprob, &ecuts)
                 };
-                col_parts
-                    .into_par_iter()
+                let mut jobs: Vec<_> = col_parts
+                    .into_iter()
                     .zip(rp_parts)
                     .zip(pidx_parts)
                     .zip(prob_parts)
-                    .zip(bounds.par_iter())
-                    .for_each(|((((cp, rpp), pp), qp), &(a, b))| {
-                        let (e0, r0) = (ebase[a], sp[a]);
-                        for i in a..b {
-                            let s = order[i] as usize;
-                            let (g0, g1) = (row_ptr[state_ptr[s]], row_ptr[state_ptr[s + 1]]);
-                            let dst = ebase[i] - e0;
-                            for (d, &c) in cp[dst..dst + g1 - g0].iter_mut().zip(&col[g0..g1]) {
-                                *d = local_of[c as usize];
+                    .zip(bounds.iter().copied())
+                    .collect();
+                // Groups of blocks run in parallel, with a poll between groups.
+                let per_group = (PAR_BLOCK / BLOCK).max(1);
+                let n_jobs = jobs.len();
+                in_blocks(n_jobs, per_group, poll, |ga, gb| {
+                    jobs[ga..gb]
+                        .par_iter_mut()
+                        .for_each(|((((cp, rpp), pp), qp), (a, b))| {
+                            let (a, b) = (*a, *b);
+                            let (e0, r0) = (ebase[a], sp[a]);
+                            for i in a..b {
+                                let s = order[i] as usize;
+                                let (g0, g1) = (row_ptr[state_ptr[s]], row_ptr[state_ptr[s + 1]]);
+                                let dst = ebase[i] - e0;
+                                for (d, &c) in cp[dst..dst + g1 - g0].iter_mut().zip(&col[g0..g1]) {
+                                    *d = local_of[c as usize];
+                                }
+                                match packed {
+                                    Some(pk) => {
+                                        pp[dst..dst + g1 - g0].copy_from_slice(&pk.idx[g0..g1])
+                                    }
+                                    None => qp[dst..dst + g1 - g0].copy_from_slice(&prob[g0..g1]),
+                                }
+                                for (j, r) in (state_ptr[s]..state_ptr[s + 1]).enumerate() {
+                                    rpp[sp[i] - r0 + j] = ebase[i] + row_ptr[r] - g0;
+                                }
                             }
-                            match packed {
-                                Some(pk) => pp[dst..dst + g1 - g0].copy_from_slice(&pk.idx[g0..g1]),
-                                None => qp[dst..dst + g1 - g0].copy_from_slice(&prob[g0..g1]),
-                            }
-                            for (j, r) in (state_ptr[s]..state_ptr[s + 1]).enumerate() {
-                                rpp[sp[i] - r0 + j] = ebase[i] + row_ptr[r] - g0;
-                            }
-                        }
-                    });
+                        })
+                })?;
+                drop(jobs);
                 match packed {
                     Some(pk) => LocalTrans::Packed {
-                        sp: sp.iter().map(|&x| x as u32).collect(),
-                        rp: lrp.iter().map(|&x| x as u32).collect(),
+                        sp: collect(sp.len(), poll, |i| sp[i] as u32)?,
+                        rp: collect(lrp.len(), poll, |i| lrp[i] as u32)?,
                         col: lcol,
                         pidx: lpidx,
                         table: pk.table.clone(),
@@ -634,17 +729,22 @@ impl Local {
                 }
             }
         };
-        let lvalues = orig.iter().map(|&s| values[s as usize]).collect();
-        let larr = arrival.map(|a| orig.iter().map(|&s| a[s as usize]).collect());
-        Local {
+        let lvalues = collect(orig.len(), poll, |i| values[orig[i] as usize])?;
+        let larr = arrival
+            .map(|a| collect(orig.len(), poll, |i| a[orig[i] as usize]))
+            .transpose()?;
+        Ok(Local {
             trans,
             cost: lcost,
             row_reward: lrr,
             arrival: larr,
             values: lvalues,
-        }
+        })
     }
 }
+
+/// Parallel copies run over blocks of this many items, with a poll between blocks.
+const PAR_BLOCK: usize = 1 << 20;
 
 // ---------------------------------------------------------------- solve
 
@@ -674,25 +774,54 @@ fn check_finite(field: &'static str, a: Option<&[f64]>) -> Result<(), SolveError
     Ok(())
 }
 
+/// Checks an explicit sweep order: every entry a state, no state twice.
+fn check_explicit(list: &[i64], n: usize, poll: &Poller<'_>) -> Result<(), SolveError> {
+    let mut pos = filled(n, usize::MAX, poll)?;
+    for (i, &s) in list.iter().enumerate() {
+        poll.at(i)?;
+        if s < 0 || s as usize >= n {
+            return Err(SolveError::OutOfRange {
+                field: format!("order[{i}]"),
+                value: s,
+                bound: n,
+            });
+        }
+        let su = s as usize;
+        if pos[su] != usize::MAX {
+            return Err(SolveError::DuplicateInOrder {
+                state: su,
+                first: pos[su],
+                second: i,
+            });
+        }
+        pos[su] = i;
+    }
+    Ok(())
+}
+
 fn build_order(
     order: Order<'_>,
     update: &[bool],
     n_update: usize,
     start_order: Option<&[u32]>,
     back_order: Option<&[u32]>,
+    poll: &Poller<'_>,
 ) -> Result<Vec<u32>, SolveError> {
     let n = update.len();
     let mut out = Vec::with_capacity(n_update);
-    let mut taken = vec![false; n];
-    let mut take_list = |list: &[u32], out: &mut Vec<u32>| {
-        for &s in list {
-            let su = s as usize;
-            if update[su] && !taken[su] {
-                taken[su] = true;
-                out.push(s);
+    let mut taken = filled(n, false, poll)?;
+    let mut take_list =
+        |list: &mut dyn Iterator<Item = u32>, out: &mut Vec<u32>| -> Result<(), Interrupted> {
+            for (i, s) in list.enumerate() {
+                poll.at(i)?;
+                let su = s as usize;
+                if update[su] && !taken[su] {
+                    taken[su] = true;
+                    out.push(s);
+                }
             }
-        }
-    };
+            Ok(())
+        };
     match order {
         Order::Index | Order::Auto => {
             let list = match order {
@@ -700,40 +829,28 @@ fn build_order(
                 _ => None,
             };
             if let Some(l) = list {
-                take_list(l, &mut out);
+                take_list(&mut l.iter().copied(), &mut out)?;
             }
         }
-        Order::Bfs => take_list(start_order.ok_or(SolveError::OrderNeedsStart)?, &mut out),
+        Order::Bfs => take_list(
+            &mut start_order
+                .ok_or(SolveError::OrderNeedsStart)?
+                .iter()
+                .copied(),
+            &mut out,
+        )?,
         Order::ReverseBfs => {
             if let Some(l) = back_order {
-                take_list(l, &mut out)
+                take_list(&mut l.iter().copied(), &mut out)?
             }
         }
         Order::Explicit(list) => {
-            let mut pos = vec![usize::MAX; n];
-            for (i, &s) in list.iter().enumerate() {
-                if s < 0 || s as usize >= n {
-                    return Err(SolveError::OutOfRange {
-                        field: format!("order[{i}]"),
-                        value: s,
-                        bound: n,
-                    });
-                }
-                let su = s as usize;
-                if pos[su] != usize::MAX {
-                    return Err(SolveError::DuplicateInOrder {
-                        state: su,
-                        first: pos[su],
-                        second: i,
-                    });
-                }
-                pos[su] = i;
-            }
-            let l: Vec<u32> = list.iter().map(|&s| s as u32).collect();
-            take_list(&l, &mut out);
+            check_explicit(list, n, poll)?;
+            take_list(&mut list.iter().map(|&s| s as u32), &mut out)?;
         }
     }
     for s in 0..n {
+        poll.at(s)?;
         if update[s] && !taken[s] {
             taken[s] = true;
             out.push(s as u32);
@@ -742,8 +859,37 @@ fn build_order(
     Ok(out)
 }
 
-/// Solves `mdp` for `objective` on `problem` with `opts`; `stop` is polled once per sweep
-/// and ends the solve with [`Status::Interrupted`] when it returns true.
+/// The updated states in ascending order (Jacobi's order: its results do not depend on
+/// the order, and ascending index reads memory sequentially). The requested order is only
+/// checked.
+fn jacobi_order(
+    order: Order<'_>,
+    update: &[bool],
+    n_update: usize,
+    start_order: Option<&[u32]>,
+    poll: &Poller<'_>,
+) -> Result<Vec<u32>, SolveError> {
+    match order {
+        Order::Bfs if start_order.is_none() => return Err(SolveError::OrderNeedsStart),
+        Order::Explicit(list) => check_explicit(list, update.len(), poll)?,
+        _ => {}
+    }
+    let mut out = Vec::with_capacity(n_update);
+    for (s, &u) in update.iter().enumerate() {
+        poll.at(s)?;
+        if u {
+            out.push(s as u32);
+        }
+    }
+    Ok(out)
+}
+
+/// Solves `mdp` for `objective` on `problem` with `opts`.
+///
+/// `stop` is the caller's stop flag, polled by every phase (graph analyses, reordering,
+/// sweeps, policy and plan extraction) as [`crate::stop`] describes: once it returns true
+/// the solve fails with [`SolveError::Interrupted`]. The time limit instead ends the sweeps
+/// with [`Status::Interrupted`] and returns what was computed.
 ///
 /// ```
 /// use apmdp_core::{solve, Mdp, Objective, Options, Problem, Status};
@@ -765,6 +911,7 @@ pub fn solve(
     stop: &dyn Fn() -> bool,
 ) -> Result<Solution, SolveError> {
     let t0 = Instant::now();
+    let poll = Poller::new(stop);
     let n = mdp.n_states();
     check_len("target", problem.target, n)?;
     check_len("avoid", problem.avoid, n)?;
@@ -782,6 +929,13 @@ pub fn solve(
             field: "tol",
             value: opts.tol.to_string(),
             expected: "expected a finite number >= 0".into(),
+        });
+    }
+    if opts.n_threads > MAX_THREADS {
+        return Err(SolveError::BadScalar {
+            field: "n_threads",
+            value: opts.n_threads.to_string(),
+            expected: format!("expected at most {MAX_THREADS} (0: all cores)"),
         });
     }
     match opts.init {
@@ -809,8 +963,8 @@ pub fn solve(
     };
     let needs_target = !matches!(objective, Objective::Discounted { .. });
     let target: Vec<bool> = match problem.target {
-        Some(t) => t.to_vec(),
-        None => vec![false; n],
+        Some(t) => copied(t, &poll)?,
+        None => filled(n, false, &poll)?,
     };
     let has_target = target.iter().any(|&b| b);
     if needs_target && !has_target {
@@ -818,7 +972,7 @@ pub fn solve(
             objective: objective.name(),
         });
     }
-    let mut terminal = target.clone();
+    let mut terminal = copied(&target, &poll)?;
     if let Some(a) = problem.avoid {
         for (t, &x) in terminal.iter_mut().zip(a) {
             *t |= x;
@@ -855,20 +1009,21 @@ pub fn solve(
     // Scope: reachable from the start through non-terminal states, or everything.
     let (scope, start_order) = match problem.start {
         Some(s0) => {
-            let (m, o) = forward_reachable(mdp, s0, &terminal);
+            let (m, o) = forward(mdp, s0, &terminal, &poll)?;
             (m, Some(o))
         }
-        None => (vec![true; n], None),
+        None => (filled(n, true, &poll)?, None),
     };
     let n_considered = start_order.as_ref().map_or(n, |o| o.len());
 
-    let mut values = vec![f64::NAN; n];
-    let mut update = vec![false; n];
+    let mut values = filled(n, f64::NAN, &poll)?;
+    let mut update = filled(n, false, &poll)?;
     let mut back_order: Option<Vec<u32>> = None;
     let mut attractor: Option<Vec<u32>> = None;
     match objective {
         Objective::Discounted { .. } => {
             for s in 0..n {
+                poll.at(s)?;
                 if scope[s] {
                     if terminal[s] {
                         values[s] = 0.0;
@@ -879,17 +1034,22 @@ pub fn solve(
                 }
             }
             if has_target {
-                let allowed: Vec<bool> = (0..n).map(|s| scope[s] && !terminal[s]).collect();
-                back_order = Some(backward_reachable(mdp, &target, &allowed).order);
+                let allowed = collect(n, &poll, |s| scope[s] && !terminal[s])?;
+                back_order = Some(backward(mdp, &target, &allowed, &poll)?.order);
             }
         }
         Objective::MinCost | Objective::MaxProb => {
-            let allowed: Vec<bool> = (0..n).map(|s| scope[s] && !terminal[s]).collect();
-            let b = backward_reachable(mdp, &target, &allowed);
-            let (p1, strat) = prob1e(mdp, &target, &b.seen, &b.via);
+            let allowed = collect(n, &poll, |s| scope[s] && !terminal[s])?;
+            let b = backward(mdp, &target, &allowed, &poll)?;
+            let p1_strat = prob1(mdp, &target, &b.seen, &b.via, &poll)?;
+            let p1: &[bool] = match &p1_strat {
+                Some((p1, _)) => p1,
+                None => &b.seen,
+            };
             let (reach, dist) = (&b.seen, &b.dist);
             let min_cost = matches!(objective, Objective::MinCost);
             for s in 0..n {
+                poll.at(s)?;
                 if !scope[s] {
                     continue;
                 }
@@ -911,45 +1071,46 @@ pub fn solve(
                     values[s] = 0.0;
                 }
             }
-            back_order = Some(b.order);
             if !min_cost {
-                attractor = Some(strat);
+                attractor = Some(match p1_strat {
+                    Some((_, strat)) => strat,
+                    None => b.via,
+                });
             }
+            back_order = Some(b.order);
         }
     }
     let n_updated = update.iter().filter(|&&b| b).count();
-    let order = build_order(
-        opts.order,
-        &update,
-        n_updated,
-        start_order.as_deref(),
-        back_order.as_deref(),
-    )?;
-
-    let mut order = order;
-    if opts.method == Method::Jacobi {
-        // Jacobi results do not depend on the order: visit memory sequentially.
-        order.sort_unstable();
-    }
-    let pool = if opts.method == Method::Jacobi
-        && n_updated >= opts.parallel_threshold
-        && opts.n_threads != 1
-    {
-        let mut b = rayon::ThreadPoolBuilder::new();
-        if opts.n_threads > 0 {
-            b = b.num_threads(opts.n_threads);
-        }
-        b.build().ok()
+    let order = match opts.method {
+        Method::GaussSeidel => build_order(
+            opts.order,
+            &update,
+            n_updated,
+            start_order.as_deref(),
+            back_order.as_deref(),
+            &poll,
+        )?,
+        Method::Jacobi => jacobi_order(
+            opts.order,
+            &update,
+            n_updated,
+            start_order.as_deref(),
+            &poll,
+        )?,
+    };
+    let par = if opts.method == Method::Jacobi && n_updated >= opts.parallel_threshold {
+        parallelism(opts.n_threads, n_updated)
     } else {
-        None
+        Par::Off
     };
     let ctl = Control {
         tol: opts.tol,
         max_sweeps: opts.max_sweeps,
         method: opts.method,
-        pool: pool.as_ref(),
-        stop,
-        deadline: opts.time_limit.map(|l| t0 + l),
+        par: &par,
+        poll: &poll,
+        // A limit too large for the clock is no limit.
+        deadline: opts.time_limit.and_then(|l| t0.checked_add(l)),
     };
     let (row_reward, arrival) = match objective {
         Objective::Discounted {
@@ -989,8 +1150,8 @@ pub fn solve(
     let run = if use_local {
         // Gauss-Seidel in a scattered order: solve a copy renumbered in sweep order, so that
         // every sweep streams through memory (and neighbours in the order sit close).
-        let mut local = Local::new(mdp, &order, &values, mdp.cost(), row_reward, arrival);
-        let ident: Vec<u32> = (0..order.len() as u32).collect();
+        let mut local = Local::new(mdp, &order, &values, mdp.cost(), row_reward, arrival, &poll)?;
+        let ident: Vec<u32> = collect(order.len(), &poll, |i| i as u32)?;
         let run = {
             let (cost, rr, arr) = (
                 local.cost.as_deref(),
@@ -1038,7 +1199,9 @@ pub fn solve(
                 ),
             }
         };
+        let run = run?;
         for (i, &s) in order.iter().enumerate() {
+            poll.at(i)?;
             values[s as usize] = local.values[i];
         }
         run
@@ -1073,11 +1236,12 @@ pub fn solve(
                 &order,
                 &mut values
             ),
-        }
+        }?
     };
     let (sweeps, residual, status) = (run.sweeps, run.residual, run.status);
-    let mut policy = vec![-1i32; n];
+    let mut policy = filled(n, -1i32, &poll)?;
     for (i, &s) in order.iter().enumerate() {
+        poll.at(i)?;
         policy[s as usize] = run.policy[i];
     }
     if let Some(strat) = attractor {
@@ -1089,17 +1253,26 @@ pub fn solve(
             &strat,
             &mut policy,
             opts.tol,
-        );
+            &poll,
+        )?;
     }
-    let plan = problem
-        .start
-        .map(|s0| extract_plan(mdp, &policy, s0, &terminal, opts.max_plan_steps));
+    let plan = match problem.start {
+        Some(s0) => Some(extract(
+            mdp,
+            &policy,
+            s0,
+            &terminal,
+            opts.max_plan_steps,
+            &poll,
+        )?),
+        None => None,
+    };
     Ok(Solution {
         values,
         policy,
         sweeps,
-        backups: sweeps * n_updated as u64,
-        backups_paper: sweeps * n_considered as u64,
+        backups: run.backups,
+        backups_paper: sweeps.saturating_mul(n_considered as u64),
         residual,
         status,
         n_considered,
@@ -1111,6 +1284,7 @@ pub fn solve(
 /// A policy reaching the target with maximal probability: the attractor strategy on the
 /// probability-1 states; elsewhere a backward search from those states over value-optimal
 /// rows (so that no state loops among equally valued states forever).
+#[allow(clippy::too_many_arguments)]
 fn reach_policy(
     mdp: &Mdp,
     values: &[f64],
@@ -1119,12 +1293,14 @@ fn reach_policy(
     strat: &[u32],
     policy: &mut [i32],
     tol: f64,
-) {
+    poll: &Poller<'_>,
+) -> Result<(), Interrupted> {
     let n = mdp.n_states();
     let local = |s: usize, r: usize| (r - mdp.rows(s).start) as i32;
-    let mut done = vec![false; n];
+    let mut done = filled(n, false, poll)?;
     let mut queue = Vec::new();
     for s in 0..n {
+        poll.at(s)?;
         if strat[s] != u32::MAX {
             policy[s] = local(s, strat[s] as usize);
         }
@@ -1139,13 +1315,14 @@ fn reach_policy(
         acc
     };
     let eps = (10.0 * tol).max(1e-12);
-    let pred = mdp.predecessors();
+    let pred = mdp.predecessors(poll)?;
     let mut head = 0;
     while head < queue.len() {
+        poll.tick(1)?;
         let t = queue[head] as usize;
         head += 1;
         for &r in &pred.rows[pred.ptr[t]..pred.ptr[t + 1]] {
-            let s = mdp.row_state(r as usize);
+            let s = mdp.row_state(pred, r as usize);
             if done[s] || !update[s] || values[s].is_nan() || values[s] <= 0.0 {
                 continue;
             }
@@ -1155,6 +1332,30 @@ fn reach_policy(
                 queue.push(s as u32);
             }
         }
+    }
+    Ok(())
+}
+
+/// Where the parallel sweeps of a Jacobi solve over `n_updated` states run: rayon's
+/// global pool for `n_threads = 0`, else a pool of `n_threads` capped by the machine's
+/// available parallelism and by the number of [`CHUNK`]-state blocks; sequentially when
+/// one thread (or one block) is all there is, or when no pool can be made.
+fn parallelism(n_threads: usize, n_updated: usize) -> Par {
+    let chunks = n_updated.div_ceil(CHUNK);
+    if chunks <= 1 || n_threads == 1 {
+        return Par::Off;
+    }
+    if n_threads == 0 {
+        return Par::Global;
+    }
+    let avail = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = n_threads.min(avail).min(chunks);
+    if threads <= 1 {
+        return Par::Off;
+    }
+    match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+        Ok(p) => Par::Pool(p),
+        Err(_) => Par::Off,
     }
 }
 
@@ -1219,9 +1420,159 @@ mod tests {
             avoid: None,
             start: None,
         };
-        let sol = solve(&m, Objective::MinCost, &p, &Options::default(), &|| true).unwrap();
+        let err = solve(&m, Objective::MinCost, &p, &Options::default(), &|| true).unwrap_err();
+        assert_eq!(err, SolveError::Interrupted);
+    }
+
+    /// Solves `problem` on `m` once with a flag that is never raised (counting its polls),
+    /// then raises the flag at several polls spread over the whole call: the solve must
+    /// fail with `Interrupted` right at that poll.
+    fn interrupts_at_every_poll(m: &Mdp, obj: Objective<'_>, p: &Problem<'_>, o: &Options<'_>) {
+        // A first solve builds the model's lazily made structures (predecessor lists);
+        // later solves poll the same number of times.
+        solve(m, obj, p, o, &|| false).unwrap();
+        let calls = std::cell::Cell::new(0u64);
+        let count = || {
+            calls.set(calls.get() + 1);
+            false
+        };
+        let full = solve(m, obj, p, o, &count).unwrap();
+        let total = calls.get();
+        assert!(total >= 4, "only {total} polls");
+        for k in [1, 2, total / 3, total / 2, total - 1, total] {
+            let k = k.max(1);
+            calls.set(0);
+            let raise_at_k = || {
+                calls.set(calls.get() + 1);
+                calls.get() >= k
+            };
+            let err = solve(m, obj, p, o, &raise_at_k).err();
+            assert_eq!(err, Some(SolveError::Interrupted), "poll {k} of {total}");
+            assert_eq!(
+                calls.get(),
+                k,
+                "the solve went on polling after the flag rose"
+            );
+        }
+        // The same model solves again, identically.
+        let again = solve(m, obj, p, o, &|| false).unwrap();
+        assert_eq!(again.values.len(), full.values.len());
+        assert_eq!(again.sweeps, full.sweeps);
+    }
+
+    #[test]
+    fn stop_flag_is_polled_through_every_phase() {
+        let n = 200_000;
+        let m = ring(n, 0.5);
+        let mut target = vec![false; n];
+        target[0] = true;
+        let p = Problem {
+            target: Some(&target),
+            avoid: None,
+            start: Some(n / 2),
+        };
+        let few = Options {
+            max_sweeps: 3,
+            ..Options::default()
+        };
+        // Gauss-Seidel on the renumbered copy (reverse-BFS order), max-prob (attractor
+        // policy), parallel Jacobi, and the paper's discounted objective.
+        interrupts_at_every_poll(&m, Objective::MinCost, &p, &few);
+        interrupts_at_every_poll(&m, Objective::MaxProb, &p, &few);
+        let jac = Options {
+            method: Method::Jacobi,
+            parallel_threshold: 1,
+            n_threads: 2,
+            ..few
+        };
+        interrupts_at_every_poll(&m, Objective::MinCost, &p, &jac);
+        let arrival: Vec<f64> = (0..n).map(|s| if s == 0 { 100.0 } else { -1.0 }).collect();
+        let disc = Objective::Discounted {
+            gamma: 0.99,
+            row_reward: None,
+            arrival_reward: Some(&arrival),
+        };
+        interrupts_at_every_poll(&m, disc, &p, &few);
+    }
+
+    #[test]
+    fn time_limit_cuts_a_sweep_and_huge_limits_are_none() {
+        let n = 300_000;
+        let m = ring(n, 0.5);
+        let mut target = vec![false; n];
+        target[0] = true;
+        let p = Problem {
+            target: Some(&target),
+            avoid: None,
+            start: None,
+        };
+        let cut = Options {
+            tol: 0.0,
+            time_limit: Some(Duration::ZERO),
+            ..Options::default()
+        };
+        let sol = solve(&m, Objective::MinCost, &p, &cut, &|| false).unwrap();
         assert_eq!(sol.status, Status::Interrupted);
         assert_eq!(sol.sweeps, 0);
+        let huge = Options {
+            max_sweeps: 2,
+            time_limit: Some(Duration::MAX),
+            ..Options::default()
+        };
+        let sol = solve(&m, Objective::MinCost, &p, &huge, &|| false).unwrap();
+        assert_eq!(sol.status, Status::SweepCap);
+        assert_eq!(sol.backups, 2 * sol.n_updated as u64);
+    }
+
+    #[test]
+    fn thread_counts_are_checked_and_capped() {
+        let m = ring(4, 0.0);
+        let target = [true, false, false, false];
+        let p = Problem {
+            target: Some(&target),
+            avoid: None,
+            start: Some(2),
+        };
+        let many = Options {
+            method: Method::Jacobi,
+            parallel_threshold: 0,
+            n_threads: MAX_THREADS + 1,
+            ..Options::default()
+        };
+        let err = solve(&m, Objective::MinCost, &p, &many, &|| false).unwrap_err();
+        assert!(err.to_string().contains("n_threads is 1025"), "{err}");
+        // 1024 threads asked for 4 states: one block of states, so no pool at all.
+        assert!(matches!(parallelism(MAX_THREADS, 4), Par::Off));
+        let ok = Options {
+            n_threads: MAX_THREADS,
+            ..many
+        };
+        let sol = solve(&m, Objective::MinCost, &p, &ok, &|| false).unwrap();
+        assert_eq!(sol.values[2], 2.0);
+    }
+
+    #[test]
+    fn plan_cap_is_bounded_by_the_states() {
+        // A ring the policy walks forever: any cap gives a plan of n_states steps.
+        let m = ring(5, 0.0);
+        let arrival = vec![-1.0; 5];
+        let p = Problem {
+            target: None,
+            avoid: None,
+            start: Some(0),
+        };
+        let obj = Objective::Discounted {
+            gamma: 0.5,
+            row_reward: None,
+            arrival_reward: Some(&arrival),
+        };
+        let opts = Options {
+            max_plan_steps: usize::MAX,
+            ..Options::default()
+        };
+        let plan = solve(&m, obj, &p, &opts, &|| false).unwrap().plan.unwrap();
+        assert_eq!(plan.actions.len(), 5);
+        assert!(!plan.reached);
     }
 
     #[test]

@@ -158,7 +158,7 @@ proptest! {
         let acc = [false, false, false, true];
         let rej = [false, false, true, false];
         let aut = Automaton { delta: &delta, n_letters: 3, q0: 0, accepting: &acc, rejecting: &rej };
-        let p = build_product(&world, &letters, &aut, s0, 1000, &|| false).unwrap().unwrap();
+        let p = build_product(&world, &letters, &aut, s0, 1000, &|| false).unwrap();
         prop_assert_eq!(p.state[0] as usize, s0);
         prop_assert_eq!(p.q[0] as i64, delta[letters[s0] as usize]);
         for i in 0..p.mdp.n_states() {

@@ -1,8 +1,6 @@
-//! Mapping of core errors onto `apmdp.errors`, and the Ctrl-C helper.
+//! Mapping of core errors onto `apmdp.errors`.
 
-use std::sync::Mutex;
-use std::time::{Duration, Instant};
-
+use pyo3::exceptions::{PyKeyboardInterrupt, PyMemoryError};
 use pyo3::prelude::*;
 use pyo3::types::PyType;
 
@@ -17,67 +15,33 @@ pub fn apmdp_error(py: Python<'_>, name: &str, msg: String) -> PyErr {
     }
 }
 
-/// `InvalidModelError(e)`.
+/// `InvalidModelError(e)`; `MemoryError` when the result could not be allocated,
+/// `KeyboardInterrupt` when the stop flag ended the call.
 pub fn model_error(py: Python<'_>, e: apmdp_core::ModelError) -> PyErr {
-    apmdp_error(py, "InvalidModelError", e.to_string())
+    match e {
+        apmdp_core::ModelError::Interrupted => PyKeyboardInterrupt::new_err(e.to_string()),
+        apmdp_core::ModelError::OutOfMemory { .. } => PyMemoryError::new_err(e.to_string()),
+        _ => apmdp_error(py, "InvalidModelError", e.to_string()),
+    }
 }
 
-/// `InvalidArgumentError(e)` (`InvalidModelError` for costs the objective cannot use).
+/// `InvalidArgumentError(e)` (`InvalidModelError` for costs the objective cannot use,
+/// `KeyboardInterrupt` when the stop flag ended the call).
 pub fn solve_error(py: Python<'_>, e: apmdp_core::SolveError) -> PyErr {
     let cls = match e {
+        apmdp_core::SolveError::Interrupted => return PyKeyboardInterrupt::new_err(e.to_string()),
         apmdp_core::SolveError::NonPositiveCost { .. } => "InvalidModelError",
         _ => "InvalidArgumentError",
     };
     apmdp_error(py, cls, e.to_string())
 }
 
+/// `KeyboardInterrupt` for a call the stop flag ended.
+pub fn interrupted(_: apmdp_core::Interrupted) -> PyErr {
+    PyKeyboardInterrupt::new_err("interrupted")
+}
+
 /// `InvalidArgumentError(msg)`.
 pub fn argument_error(py: Python<'_>, msg: String) -> PyErr {
     apmdp_error(py, "InvalidArgumentError", msg)
-}
-
-/// A stop flag for the core: at most every 20 ms it re-attaches to the interpreter and
-/// runs the signal handlers; a raised exception (KeyboardInterrupt) is kept for re-raising.
-pub struct SignalWatch {
-    last: Mutex<Instant>,
-    error: Mutex<Option<PyErr>>,
-}
-
-impl SignalWatch {
-    /// A fresh watch.
-    pub fn new() -> Self {
-        SignalWatch {
-            last: Mutex::new(Instant::now()),
-            error: Mutex::new(None),
-        }
-    }
-
-    /// Polled by the core (from the thread that called into Rust, GIL released).
-    pub fn should_stop(&self) -> bool {
-        if self.error.lock().map(|e| e.is_some()).unwrap_or(true) {
-            return true;
-        }
-        let mut last = match self.last.lock() {
-            Ok(l) => l,
-            Err(_) => return true,
-        };
-        if last.elapsed() < Duration::from_millis(20) {
-            return false;
-        }
-        *last = Instant::now();
-        match Python::attach(|py| py.check_signals()) {
-            Ok(()) => false,
-            Err(e) => {
-                if let Ok(mut slot) = self.error.lock() {
-                    *slot = Some(e);
-                }
-                true
-            }
-        }
-    }
-
-    /// The exception raised by a signal handler during the call, if any.
-    pub fn take_error(&self) -> Option<PyErr> {
-        self.error.lock().ok().and_then(|mut e| e.take())
-    }
 }

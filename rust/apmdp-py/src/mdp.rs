@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 use apmdp_core::{Mdp, Transitions};
 
 use crate::errors::{argument_error, model_error};
+use crate::interrupt::detached;
 
 /// A validated MDP held by the core.
 #[pyclass(frozen, name = "Mdp", module = "apmdp._core")]
@@ -45,8 +46,7 @@ impl PyMdp {
             Some(a) => Some(slice(py, a, "cost")?),
             None => None,
         };
-        let m = py
-            .detach(|| Mdp::from_csr(sp, rp, c, p, cs))
+        let m = detached(py, |stop| Mdp::from_csr_with_stop(sp, rp, c, p, cs, stop))?
             .map_err(|e| model_error(py, e))?;
         Ok(PyMdp { inner: Arc::new(m) })
     }
@@ -67,8 +67,7 @@ impl PyMdp {
             Some(a) => Some(slice(py, a, "cost")?),
             None => None,
         };
-        let m = py
-            .detach(|| Mdp::from_successors(k, t, cs))
+        let m = detached(py, |stop| Mdp::from_successors_with_stop(k, t, cs, stop))?
             .map_err(|e| model_error(py, e))?;
         Ok(PyMdp { inner: Arc::new(m) })
     }

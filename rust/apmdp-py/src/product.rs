@@ -7,13 +7,14 @@ use pyo3::prelude::*;
 
 use apmdp_core::{Automaton, Product};
 
-use crate::errors::{argument_error, model_error, SignalWatch};
+use crate::errors::{argument_error, model_error};
+use crate::interrupt::detached;
 use crate::mdp::PyMdp;
 
 type RawProduct<'py> = (
     PyMdp,
-    Bound<'py, PyArray1<i64>>,
-    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<u32>>,
+    Bound<'py, PyArray1<u32>>,
     Bound<'py, PyArray1<bool>>,
     Bound<'py, PyArray1<bool>>,
 );
@@ -48,29 +49,18 @@ pub fn build_product<'py>(
         accepting: acc,
         rejecting: rej,
     };
-    let watch = SignalWatch::new();
     let w = &world.inner;
-    let result = py.detach(|| {
-        apmdp_core::build_product(w, letters, &aut, start, max_states, &|| watch.should_stop())
-    });
-    if let Some(e) = watch.take_error() {
-        return Err(e);
-    }
-    let product: Product = match result.map_err(|e| model_error(py, e))? {
-        Some(p) => p,
-        None => {
-            return Err(pyo3::exceptions::PyKeyboardInterrupt::new_err(
-                "product construction interrupted",
-            ))
-        }
-    };
-    let to64 = |v: &[u32]| v.iter().map(|&x| x as i64).collect::<Vec<i64>>();
+    let product: Product = detached(py, |stop| {
+        apmdp_core::build_product(w, letters, &aut, start, max_states, stop)
+    })?
+    .map_err(|e| model_error(py, e))?;
+    // The core's arrays become numpy arrays without a copy (ids fit in 32 bits).
     Ok((
         PyMdp {
             inner: Arc::new(product.mdp),
         },
-        PyArray1::from_vec(py, to64(&product.state)),
-        PyArray1::from_vec(py, to64(&product.q)),
+        PyArray1::from_vec(py, product.state),
+        PyArray1::from_vec(py, product.q),
         PyArray1::from_vec(py, product.accepting),
         PyArray1::from_vec(py, product.rejecting),
     ))

@@ -7,7 +7,8 @@ use pyo3::prelude::*;
 
 use apmdp_core::{Init, Method, Objective, Options, Order, Problem, Status};
 
-use crate::errors::{argument_error, solve_error, SignalWatch};
+use crate::errors::{argument_error, interrupted, solve_error};
+use crate::interrupt::detached;
 use crate::mdp::PyMdp;
 
 /// The raw result tuple of `solve` (see `_core.pyi`).
@@ -149,11 +150,12 @@ pub fn solve<'py>(
     };
     let time_limit = match time_limit {
         None => None,
-        Some(t) if t.is_finite() && t >= 0.0 => Some(Duration::from_secs_f64(t)),
+        // A limit beyond what a Duration holds (or +inf) is no limit.
+        Some(t) if t >= 0.0 => Duration::try_from_secs_f64(t).ok(),
         Some(t) => {
             return Err(argument_error(
                 py,
-                format!("time_limit is {t}, expected a number >= 0"),
+                format!("time_limit is {t}, expected a number >= 0 (seconds)"),
             ))
         }
     };
@@ -178,14 +180,11 @@ pub fn solve<'py>(
         avoid: avoid_s,
         start,
     };
-    let watch = SignalWatch::new();
     let core = &mdp.inner;
-    let result =
-        py.detach(|| apmdp_core::solve(core, obj, &problem, &opts, &|| watch.should_stop()));
-    if let Some(e) = watch.take_error() {
-        return Err(e);
-    }
-    let sol = result.map_err(|e| solve_error(py, e))?;
+    let sol = detached(py, |stop| {
+        apmdp_core::solve(core, obj, &problem, &opts, stop)
+    })?
+    .map_err(|e| solve_error(py, e))?;
     let status = match sol.status {
         Status::Converged => "converged",
         Status::SweepCap => "sweep_cap",
@@ -228,7 +227,11 @@ pub fn extract_plan<'py>(
     let pol = state_slice(py, &policy, "policy", n)?;
     let st = state_slice(py, &stop, "stop", n)?;
     check_start(py, start, n)?;
-    let p = py.detach(|| apmdp_core::extract_plan(&mdp.inner, pol, start, st, max_steps));
+    let core = &mdp.inner;
+    let p = detached(py, |stop| {
+        apmdp_core::extract_plan_with_stop(core, pol, start, st, max_steps, stop)
+    })?
+    .map_err(interrupted)?;
     Ok((
         PyArray1::from_vec(py, p.states.iter().map(|&x| x as i64).collect()),
         PyArray1::from_vec(py, p.actions.iter().map(|&x| x as i64).collect()),
@@ -276,9 +279,8 @@ pub fn reach<'py>(
     let tgt = state_slice(py, &target, "target", n)?;
     let avd = state_slice(py, &avoid, "avoid", n)?;
     check_start(py, start, n)?;
-    let watch = SignalWatch::new();
     let core = &mdp.inner;
-    let result = py.detach(|| {
+    let result = detached(py, |stop| {
         let problem = Problem {
             target: Some(tgt),
             avoid: Some(avd),
@@ -296,9 +298,8 @@ pub fn reach<'py>(
             max_plan_steps,
             reorder_threshold: 65536,
         };
-        let stop = || watch.should_stop();
         match paper {
-            None => apmdp_core::solve(core, Objective::MinCost, &problem, &opts, &stop),
+            None => apmdp_core::solve(core, Objective::MinCost, &problem, &opts, stop),
             Some((goal, stay, fail)) => {
                 let arrival: Vec<f64> = tgt
                     .iter()
@@ -319,13 +320,10 @@ pub fn reach<'py>(
                     row_reward: None,
                     arrival_reward: Some(&arrival),
                 };
-                apmdp_core::solve(core, obj, &problem, &opts, &stop)
+                apmdp_core::solve(core, obj, &problem, &opts, stop)
             }
         }
-    });
-    if let Some(e) = watch.take_error() {
-        return Err(e);
-    }
+    })?;
     let sol = result.map_err(|e| solve_error(py, e))?;
     let value = sol.values[start];
     let policy = if want_policy {
