@@ -5,9 +5,11 @@ uninterrupted ``apmdp.plan(world, TASK, method="pmdp")`` twice as the baseline (
 run's duration T and its phases: translate, product build, solve), then plans again MOMENTS
 times; in run i a helper thread sends SIGINT to this process (``os.kill``, as a terminal's
 Ctrl-C does) (i + 0.5) / MOMENTS of the way through T, and the main thread measures the
-time from the signal to the ``KeyboardInterrupt`` it catches. Every moment's phase is read off the
-baseline's timeline. Prints the table, the maximum, and the maximum as a ratio of the
-target (1 s). Memory: the 10^7 plan peaks at about 5 GB; run one at a time.
+time from the signal to the ``KeyboardInterrupt`` it catches. A run that ends before its
+moment (the machine's load varies) sets T to its own duration and is retried. Every
+moment's phase is read off the baseline's timeline, scaled to T. Prints the table, the
+maximum, and the maximum as a ratio of the target (1 s). Memory: the 10^7 plan peaks at
+about 5 GB; run one at a time.
 
 ``--gaps`` instead plans once with the core's poll hook and prints the longest stretches
 between two consecutive polls of the core (Python code between core calls included): a
@@ -80,7 +82,8 @@ def trial(world: Any, task: str, delay: float) -> dict[str, Any]:
         thread.join()
     gc.collect()
     if caught is None or not sent:
-        return {"planned_s": delay, "sent_s": None, "latency_s": None, "note": "finished first"}
+        took = time.perf_counter() - t0
+        return {"planned_s": delay, "sent_s": None, "latency_s": None, "took_s": took}
     return {"planned_s": delay, "sent_s": sent[0] - t0, "latency_s": caught - sent[0]}
 
 
@@ -141,21 +144,27 @@ def main(argv: list[str] | None = None) -> int:
     gc.collect()
 
     rows = []
+    span = total  # the fastest uninterrupted run seen so far (the machine's load varies)
     for i in range(a.moments):
-        delay = (i + 0.5) / a.moments * total
-        r = trial(world, a.task, delay)
-        r["phase"] = phase_at(timeline, r["sent_s"] if r["sent_s"] is not None else delay)
+        for _ in range(3):  # a run that finished before its moment is retried, re-spread
+            delay = (i + 0.5) / a.moments * span
+            r = trial(world, a.task, delay)
+            if r["latency_s"] is not None:
+                break
+            span = min(span, r["took_s"])
+        r["phase"] = phase_at(timeline, (r["sent_s"] or delay) * total / span)
+        r["fraction"] = (r["sent_s"] or delay) / span
         rows.append(r)
         lat = "-" if r["latency_s"] is None else f"{r['latency_s'] * 1000:.1f}"
         print(f"  moment {i + 1}: SIGINT at {delay:.2f} s ({r['phase']}): {lat} ms", flush=True)
 
     print()
-    print("| # | SIGINT at (s) | of the baseline | phase | latency (ms) |")
+    print("| # | SIGINT at (s) | of T | phase | latency (ms) |")
     print("| ---: | ---: | ---: | --- | ---: |")
     for i, r in enumerate(rows):
         at = r["sent_s"] if r["sent_s"] is not None else r["planned_s"]
         lat = "finished first" if r["latency_s"] is None else f"{r['latency_s'] * 1000:.1f}"
-        print(f"| {i + 1} | {at:.2f} | {at / total:.0%} | {r['phase']} | {lat} |")
+        print(f"| {i + 1} | {at:.2f} | {r['fraction']:.0%} | {r['phase']} | {lat} |")
     measured = [r["latency_s"] for r in rows if r["latency_s"] is not None]
     worst = max(measured) if measured else float("nan")
     print()
