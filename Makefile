@@ -3,7 +3,7 @@ PY ?= python3
 PIP := $(PY) -m pip
 PIP_INSTALL := $(PIP) install --disable-pip-version-check --no-build-isolation
 # Extras the test suite needs, so that no test is skipped in CI.
-TEST_EXTRAS ?= test,lang,viz,cluster,gym
+TEST_EXTRAS ?= test,lang,train,viz,cluster,gym
 # The demo: an English command planned on the default world (E1), drawn in demo-out/.
 DEMO_COMMAND ?= go to the red room, then the second floor
 
@@ -53,7 +53,7 @@ bench:  ## end-to-end benchmarks (not part of make test)
 	$(PY) benches/vi.py --json
 	$(PY) benches/ltl.py --json --storm-pairs 20000
 
-demo:  ## install (with the language model and pictures), then plan an English command and draw it
+demo:  ## install (the language model on ONNX Runtime, no torch; pictures), then plan an English command and draw it
 	$(PIP) install --disable-pip-version-check "maturin>=1.9,<2"
 	$(PIP_INSTALL) -e ".[lang,viz]"
 	mkdir -p demo-out

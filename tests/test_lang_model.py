@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-torch = pytest.importorskip("torch", reason="torch is the optional extra apmdp[lang]")
+torch = pytest.importorskip("torch", reason="torch is the optional extra apmdp[train]")
 
 from apmdp import ltl  # noqa: E402
 from apmdp.errors import CheckpointError, TranslationError, UnknownPropositionError  # noqa: E402
@@ -172,15 +172,18 @@ def test_shipped_default_model() -> None:
     assert translate("please go to the red room now").parse() == ltl.parse("F red_room")
 
 
-def test_import_without_torch_and_clear_error() -> None:
+def test_import_without_torch_and_clear_error(tmp_path: Path) -> None:
+    # the shipped model runs on ONNX Runtime; a .pt checkpoint needs torch (apmdp[train])
+    checkpoint = tmp_path / "m.pt"
+    checkpoint.write_bytes(b"not read: torch is missing")
     code = (
         "import sys; sys.modules['torch'] = None\n"
         "import apmdp, apmdp.lang\n"
         "from apmdp.errors import MissingDependencyError\n"
         "try:\n"
-        "    apmdp.lang.translate('go to the red room')\n"
+        f"    apmdp.lang.translate('go to the red room', model={str(checkpoint)!r})\n"
         "except MissingDependencyError as e:\n"
         "    print('ERR', e)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert "ERR" in out.stdout and "pip install apmdp[lang]" in out.stdout, out.stderr
+    assert "ERR" in out.stdout and "pip install 'apmdp[train]'" in out.stdout, out.stderr

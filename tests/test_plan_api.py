@@ -128,7 +128,7 @@ def test_result_shape_and_json(e1) -> None:
     assert res.cells[0] == (1, 1, 1)
     assert all(a in {"north", "south", "west", "east", "up", "down"} for a in res.actions)
     assert res.automaton_states[-1] != res.automaton_states[0]
-    for phase in ("translate", "build", "solve", "check", "total"):
+    for phase in ("automaton", "build", "solve", "check", "total"):
         assert res.stats.seconds[phase] >= 0.0
     assert res.stats.backups > 0 and res.stats.backups_paper >= res.stats.backups
     data = json.loads(res.to_json())

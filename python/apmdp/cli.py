@@ -36,7 +36,11 @@ def _propositions(text: str | None) -> list[str] | None:
 
 
 def _add_model(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--model", help="model checkpoint (default: the shipped model)")
+    p.add_argument(
+        "--model",
+        help="language model: an ONNX export's NAME.json or a .pt checkpoint (needs torch); "
+        "default: the shipped model",
+    )
 
 
 def _add_propositions(p: argparse.ArgumentParser) -> None:
@@ -178,6 +182,21 @@ def _cmd_lang_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_lang_export(args: argparse.Namespace) -> int:
+    from apmdp.lang._torch import require_torch
+
+    require_torch("exporting a model")
+    from apmdp.lang.export import export_checkpoint
+
+    manifest = export_checkpoint(args.model, args.out)
+    if not args.quiet:
+        from apmdp.lang.onnx_backend import GRAPHS, graph_path
+
+        files = ", ".join(str(graph_path(manifest, g)) for g in GRAPHS)
+        print(f"exported {args.model} -> {manifest} ({files})", file=sys.stderr)
+    return 0
+
+
 def _cmd_lang_pairs(args: argparse.Namespace) -> int:
     from apmdp.lang.corpus import read_corpus, write_pairs
 
@@ -188,7 +207,7 @@ def _cmd_lang_pairs(args: argparse.Namespace) -> int:
 
 
 def register_lang(sub: Subparsers) -> None:
-    """Register ``apmdp lang train|eval|pairs``.
+    """Register ``apmdp lang train|eval|export|pairs``.
 
     Args:
         sub: the subparsers of the ``apmdp`` parser.
@@ -236,6 +255,22 @@ def register_lang(sub: Subparsers) -> None:
     _add_model(e)
     _add_propositions(e)
     e.set_defaults(func=_cmd_lang_eval)
+
+    x = lsub.add_parser(
+        "export",
+        help="export a .pt checkpoint to ONNX (runs on ONNX Runtime, without torch)",
+        description="Write NAME.json (manifest: config, vocabularies, digests), "
+        "NAME.encoder.onnx and NAME.decoder.onnx, verified against the checkpoint. "
+        "The shipped model: apmdp lang export --model python/apmdp/lang/data/default.pt",
+    )
+    x.add_argument("--model", type=Path, required=True, help="the .pt checkpoint")
+    x.add_argument(
+        "--out",
+        help="the manifest NAME.json, or a folder (gets <checkpoint name>.json); "
+        "default: beside the checkpoint",
+    )
+    x.add_argument("--quiet", action="store_true", help="no summary line")
+    x.set_defaults(func=_cmd_lang_export)
 
     p = lsub.add_parser("pairs", help="write corpus files as a two-column TSV")
     p.add_argument("--corpus", type=Path, required=True)

@@ -144,10 +144,13 @@ class TaskSource:
         lifted_formula: The model's lifted output, or None.
         referents: ``referents[k]`` is the proposition of placeholder ``#k``.
         model_formula: The translation as the model wrote it (corpus token syntax).
-        seconds: Time the translation took (model loading included), 0 for ``--ltl``.
+        seconds: Seconds the translation of the command took (``seconds.translate``;
+            model loading excluded), 0 for ``--ltl``.
         understood_as: The task read back in plain English (None outside the fragment
             that reads back), shown before anything is planned.
         sketch: The task sketch the formula was composed from (sketch models), or None.
+        load_seconds: Seconds loading the language model took (``seconds.load_model``;
+            about 0 when it was already loaded in this process), 0 for ``--ltl``.
     """
 
     command: str | None
@@ -159,6 +162,17 @@ class TaskSource:
     seconds: float = 0.0
     understood_as: str | None = None
     sketch: str | None = None
+    load_seconds: float = 0.0
+
+    def phase_seconds(self) -> dict[str, float]:
+        """The translation's phases, as ``stats.seconds`` reports them (none for ``--ltl``).
+
+        Returns:
+            ``{"load_model": ..., "translate": ...}`` for a command, else ``{}``.
+        """
+        if self.command is None:
+            return {}
+        return {"load_model": self.load_seconds, "translate": self.seconds}
 
     def translation_dict(self) -> dict[str, Any] | None:
         """The translation part of the JSON document (None for ``--ltl``)."""
@@ -170,7 +184,8 @@ class TaskSource:
             "lifted_formula": self.lifted_formula,
             "grounding": {f"#{k}": name for k, name in enumerate(self.referents)},
             "sketch": self.sketch,
-            "seconds": self.seconds,
+            # the sum of stats.seconds.load_model and stats.seconds.translate
+            "seconds": self.load_seconds + self.seconds,
         }
 
 
@@ -215,7 +230,7 @@ def resolve_task(
 
         text = str(ltl.parse(ltl_text))
         return TaskSource(None, text, understood_as=read_back(text))
-    from apmdp.lang import translate
+    from apmdp.lang import load_model
 
     assert command is not None
     names = sorted(world.places)
@@ -224,8 +239,10 @@ def resolve_task(
             f"world {quote(world.name)} has no named places to ground {quote(command)}; give --ltl"
         )
     t0 = time.perf_counter()
-    t = translate(command, propositions=names, model=model)
-    seconds = time.perf_counter() - t0
+    translator = load_model(model)
+    t1 = time.perf_counter()
+    t = translator.translate(command, propositions=names)
+    seconds = time.perf_counter() - t1
     return TaskSource(
         command,
         str(t.parse()),
@@ -236,6 +253,7 @@ def resolve_task(
         seconds,
         t.understood_as,
         t.sketch,
+        t1 - t0,
     )
 
 
@@ -373,7 +391,7 @@ def _budget_result(
     from apmdp.plan.result import PlanResult, PlanStats, PlanStatus
 
     stats = PlanStats(method=args.method, objective=args.objective, note=str(exc))
-    stats.seconds = {"translate": seconds, "total": seconds}
+    stats.seconds = {"automaton": seconds, "total": seconds}
     return PlanResult(PlanStatus.BUDGET, [start], [], [], formula, stats)
 
 
@@ -444,7 +462,7 @@ def _print_text(doc: dict[str, Any], out: Any) -> None:
         line("command", doc["command"])
         line("lifted", f"{tr['lifted_sentence']}  ->  {tr['lifted_formula']}")
         grounding = ", ".join(f"{k} = {v}" for k, v in tr["grounding"].items())
-        line("grounding", f"{grounding or '(none)'}  ({tr['seconds'] * 1000:.0f} ms)")
+        line("grounding", grounding or "(none)")
     line("formula", doc["formula"])
     if doc["understood_as"] is not None:
         line("understood", doc["understood_as"])
@@ -551,8 +569,16 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     else:
         built = time.perf_counter() - t0
         result = plan(world, automaton, method=args.method, objective=args.objective, start=start)
-        result.stats.add_time("translate", built)
+        result.stats.add_time("automaton", built)
         result.stats.add_time("total", built)
+    # the translation's phases first, in the one place both outputs read them from
+    phases = source.phase_seconds()
+    secs = result.stats.seconds
+    result.stats.seconds = {
+        **phases,
+        **{k: v for k, v in secs.items() if k != "total"},
+        "total": secs.get("total", 0.0) + sum(phases.values()),
+    }
     report = check(world, result, source.formula) if result.solved else None
     doc = plan_document(
         source,

@@ -210,4 +210,6 @@ def load_checkpoint(path: str | os.PathLike[str]) -> Translator:
     network = Seq2Seq(config, len(source_vocab), len(target_vocab))
     network.load_state_dict(state, strict=True)
     network.eval()
-    return Translator(config, source_vocab, target_vocab, network, meta=payload["meta"])
+    translator = Translator(config, source_vocab, target_vocab, network, meta=payload["meta"])
+    translator.origin = {"kind": "checkpoint", "path": str(p), "digest": payload["digest"]}
+    return translator

@@ -1,6 +1,11 @@
 """A trained model with its vocabularies: commands in, formulas out.
 
-This module imports torch; :mod:`apmdp.lang` imports it only when a model is used.
+This module needs no torch: it prepares commands, refuses what cannot be represented,
+decodes with :func:`apmdp.lang.backend.greedy_decode` on the model's backend (ONNX Runtime
+for an export, PyTorch for a ``.pt`` checkpoint or a model being trained) and composes the
+formula. torch is imported only when a model without a backend is built (training) or when
+the torch-only helpers (:meth:`Translator.encode_sources`, :attr:`Translator.network`) are
+used.
 """
 
 from __future__ import annotations
@@ -8,12 +13,19 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import torch
+import numpy as np
 
 from apmdp._messages import quote as _quote
-from apmdp.errors import CoverageError, TranslationError, UnknownPropositionError
+from apmdp.errors import (
+    CoverageError,
+    InvalidArgumentError,
+    TranslationError,
+    UnknownPropositionError,
+)
+from apmdp.lang.backend import Backend, greedy_decode
+from apmdp.lang.config import ModelConfig
 from apmdp.lang.corpus import formula_tokens
 from apmdp.lang.grammar import FormulaGrammar, atom_name
 from apmdp.lang.lifting import (
@@ -24,9 +36,13 @@ from apmdp.lang.lifting import (
     placeholder,
     unplaced_words,
 )
-from apmdp.lang.model import ModelConfig, Seq2Seq
 from apmdp.lang.sketch import KINDS, SketchGrammar, parse_sketch, read_back, verbalise
 from apmdp.lang.tokens import BOS, EOS, Vocab, words
+
+if TYPE_CHECKING:
+    import torch
+
+    from apmdp.lang.model import Seq2Seq
 
 __all__ = [
     "Example",
@@ -179,7 +195,11 @@ class Translator:
         config: the architecture and input treatment.
         source_vocab: command tokens.
         target_vocab: formula tokens.
-        network: the network (built from the config when None).
+        network: a torch network (:class:`~apmdp.lang.model.Seq2Seq`); with neither it nor
+            ``backend``, a new one is built from the config (this needs torch).
+        backend: the backend that runs the network (an
+            :class:`~apmdp.lang.onnx_backend.OnnxBackend` for an ONNX export); exclusive
+            with ``network``.
         meta: free-form provenance (training data, seed, epochs), stored in checkpoints.
     """
 
@@ -190,12 +210,30 @@ class Translator:
         target_vocab: Vocab,
         network: Seq2Seq | None = None,
         *,
+        backend: Backend | None = None,
         meta: dict[str, Any] | None = None,
     ) -> None:
         self.config = config
         self.source_vocab = source_vocab
         self.target_vocab = target_vocab
-        self.network = network or Seq2Seq(config, len(source_vocab), len(target_vocab))
+        if backend is not None and network is not None:
+            raise InvalidArgumentError("give a Translator a network or a backend, not both")
+        if backend is None:
+            from apmdp.lang._torch import require_torch
+
+            require_torch()
+            from apmdp.lang.torch_backend import TorchBackend
+
+            backend = TorchBackend(
+                network,
+                config=config,
+                source_size=len(source_vocab),
+                target_size=len(target_vocab),
+            )
+        self.backend: Backend = backend
+        #: Where the model was loaded from (``kind``, ``path``, ``digest``; empty when built
+        #: in memory): set by the loaders, used by the exporter and for provenance.
+        self.origin: dict[str, str] = {}
         self.grammar: FormulaGrammar | SketchGrammar = (
             SketchGrammar(target_vocab.itos)
             if config.target == "sketch"
@@ -212,14 +250,33 @@ class Translator:
         """The model's target tokens for a gold formula (see :func:`make_target`)."""
         return make_target(formula, example, lifted=self.config.lifted)
 
-    def encode_sources(self, sources: Sequence[Sequence[str]]) -> tuple[torch.Tensor, torch.Tensor]:
-        """Pad a batch of source token sequences into id tensors.
+    @property
+    def network(self) -> Seq2Seq:
+        """The torch network (models on the torch backend: checkpoints, training).
+
+        Raises:
+            InvalidArgumentError: the model runs on ONNX Runtime (an export has no torch
+                network; load the ``.pt`` checkpoint it was exported from).
+        """
+        network = getattr(self.backend, "network", None)
+        if network is None:
+            raise InvalidArgumentError(
+                f"this model runs on the {self.backend.name} backend and has no torch "
+                "network; load the .pt checkpoint it was exported from"
+            )
+        return network  # type: ignore[no-any-return]
+
+    def source_ids(self, sources: Sequence[Sequence[str]]) -> tuple[np.ndarray, np.ndarray]:
+        """Pad a batch of source token sequences into id arrays.
 
         Args:
             sources: the token sequences (each non-empty).
 
         Returns:
-            (B, S) ids and (B,) lengths.
+            (B, S) int64 ids, padded with 0, and (B,) int64 lengths.
+
+        Raises:
+            TranslationError: a sequence is longer than the model reads.
         """
         limit = self.config.max_source_len
         ids = []
@@ -233,13 +290,28 @@ class Translator:
                 seq = seq[::-1]
             ids.append(seq)
         width = max(len(s) for s in ids)
-        padded = torch.zeros((len(ids), width), dtype=torch.long)
+        padded = np.zeros((len(ids), width), dtype=np.int64)
         for i, seq in enumerate(ids):
-            padded[i, : len(seq)] = torch.tensor(seq, dtype=torch.long)
-        return padded, torch.tensor([len(s) for s in ids], dtype=torch.long)
+            padded[i, : len(seq)] = seq
+        return padded, np.array([len(s) for s in ids], dtype=np.int64)
+
+    def encode_sources(self, sources: Sequence[Sequence[str]]) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`source_ids` as torch tensors (for training; needs torch).
+
+        Args:
+            sources: the token sequences (each non-empty).
+
+        Returns:
+            (B, S) ids and (B,) lengths.
+        """
+        from apmdp.lang._torch import require_torch
+
+        th = require_torch()
+        ids, lengths = self.source_ids(sources)
+        return th.from_numpy(ids), th.from_numpy(lengths)
 
     def encode_targets(self, targets: Sequence[Sequence[str]]) -> torch.Tensor:
-        """Pad a batch of target token sequences as ``<s> ... </s>`` id tensors.
+        """Pad a batch of target token sequences as ``<s> ... </s>`` id tensors (needs torch).
 
         Args:
             targets: the token sequences.
@@ -247,6 +319,9 @@ class Translator:
         Returns:
             (B, T) ids, padded with 0.
         """
+        from apmdp.lang._torch import require_torch
+
+        th = require_torch()
         limit = self.config.max_target_len
         ids = [
             [
@@ -257,9 +332,9 @@ class Translator:
             for t in targets
         ]
         width = max(len(s) for s in ids)
-        padded = torch.zeros((len(ids), width), dtype=torch.long)
+        padded = th.zeros((len(ids), width), dtype=th.long)
         for i, seq in enumerate(ids):
-            padded[i, : len(seq)] = torch.tensor(seq, dtype=torch.long)
+            padded[i, : len(seq)] = th.tensor(seq, dtype=th.long)
         return padded
 
     # -- inference ----------------------------------------------------------------------
@@ -379,21 +454,21 @@ class Translator:
                 )
                 continue
             todo.append((i, ex))
-        self.network.eval()
         for start in range(0, len(todo), batch_size):
             chunk = todo[start : start + batch_size]
-            src, lengths = self.encode_sources([ex.source for _, ex in chunk])
+            src, lengths = self.source_ids([ex.source for _, ex in chunk])
             grammar = self.grammar if self.config.constrained else None
             allowed = [self._allowed_atoms(ex, prop_set) for _, ex in chunk]
-            with torch.inference_mode():
-                decoded = self.network.greedy(
-                    src,
-                    lengths,
-                    bos=self.target_vocab.bos,
-                    eos=self.target_vocab.eos,
-                    grammar=grammar,
-                    referents=allowed,
-                )
+            decoded = greedy_decode(
+                self.backend,
+                src,
+                lengths,
+                bos=self.target_vocab.bos,
+                eos=self.target_vocab.eos,
+                max_len=self.config.max_target_len,
+                grammar=grammar,
+                referents=allowed,
+            )
             for (i, ex), ids in zip(chunk, decoded, strict=True):
                 toks = [t for t in self.target_vocab.decode(ids) if t not in (BOS, EOS)]
                 if self.config.lifted:
@@ -421,5 +496,5 @@ class Translator:
         return self.translate_many([sentence], propositions=propositions)[0]
 
     def parameter_count(self) -> int:
-        """Number of trainable parameters."""
-        return sum(p.numel() for p in self.network.parameters())
+        """Number of trained parameters."""
+        return self.backend.parameter_count()

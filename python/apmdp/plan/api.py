@@ -188,14 +188,14 @@ def plan(
         if require is not None:
             require()
     except (UnsupportedTaskError, AutomatonTooLargeError) as exc:
-        stats.add_time("translate", time.perf_counter() - t0)
+        stats.add_time("automaton", time.perf_counter() - t0)
         stats.note = str(exc)
         stats.seconds["total"] = time.perf_counter() - t_start
         status = (
             PlanStatus.UNSUPPORTED if isinstance(exc, UnsupportedTaskError) else PlanStatus.BUDGET
         )
         return PlanResult(status, [start_cell], [], [], text, stats)
-    stats.add_time("translate", time.perf_counter() - t0)
+    stats.add_time("automaton", time.perf_counter() - t0)
     stats.sizes["automaton_states"] = int(data.delta.shape[0])
     stats.sizes["letters"] = int(data.delta.shape[1])
     if max_plan_steps is None and objective == "paper":

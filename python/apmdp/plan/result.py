@@ -51,9 +51,11 @@ class PlanStats:
         method: ``"pmdp"``, ``"apmdp"`` or ``"apmdp-level0"``.
         objective: ``"steps"`` or ``"paper"``.
         length: the plan's number of actions (``None`` when there is no plan).
-        seconds: wall-clock seconds per phase: ``translate`` (parse and automaton),
-            ``build`` (products, abstract MDPs), ``solve`` (value iteration), ``extract``
-            (plans from policies), ``check`` and ``total``.
+        seconds: wall-clock seconds per phase: ``automaton`` (parse and planning
+            automaton), ``build`` (products, abstract MDPs), ``solve`` (value iteration),
+            ``extract`` (plans from policies), ``check`` and ``total``; ``apmdp plan`` on an
+            English command puts ``load_model`` and ``translate`` (the language model's
+            loading and the command's translation) first.
         backups: Bellman updates of single states, summed over every solve.
         backups_paper: the reference's count, sweeps x reachable states, summed likewise.
         solves: number of value iterations run.
