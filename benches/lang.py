@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from apmdp._fileio import atomic_write_text
-from apmdp.lang import DEFAULT_MODEL, SHIPPED_PAIRS, load_model
+from apmdp.lang import DEFAULT_MODEL, load_model
 from apmdp.lang.corpus import Pair, read_corpus, read_tagged_pairs
 from apmdp.lang.evaluate import (
     EvalResult,
@@ -40,7 +40,7 @@ from apmdp.lang.evaluate import (
     template,
 )
 from apmdp.lang.report import PROBES, order_class, write_report
-from apmdp.lang.train import PRESETS, synthetic_pairs, train
+from apmdp.lang.train import PRESETS, synthetic_pairs, train, with_epochs
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("APMDP_SHARED", ROOT.parent / "shared"))
@@ -120,10 +120,10 @@ JOBS = {
             "intent",
             "none",
             data="dev",
-            note="approach-*: the two approaches compared, each trained on the same synthetic "
-            "pairs with the same seed: sketch (lifted command -> task sketch, composed into "
-            "LTL by rule; the shipped recipe) and ltl-coverage (lifted command -> LTL tokens, "
-            "decoding that must use every placeholder).",
+            note="approach-*: the two approaches compared, each trained on the same 20,000 "
+            "synthetic pairs (2 epochs) with the same seed: sketch (lifted command -> task "
+            "sketch, composed into LTL by rule; the shipped recipe) and ltl-coverage (lifted "
+            "command -> LTL tokens, decoding that must use every placeholder).",
         ),
         Job("approach-ltl-dev", "synthetic:ltl-coverage", "intent", "none", data="dev"),
         Job(
@@ -159,6 +159,9 @@ DEV_FILES = {
     "dev-a": ROOT / "benches" / "data" / "lang_dev_a.tsv",
     "dev-b": ROOT / "benches" / "data" / "lang_dev_b.tsv",
 }
+#: The approach comparison's training budget: the same synthetic pairs for each approach.
+COMPARE_PAIRS = 20000
+COMPARE_EPOCHS = 2.0
 _TRAINED: dict[tuple[str, int], Any] = {}
 
 
@@ -166,8 +169,11 @@ def synthetic_model(preset: str, seed: int, quiet: bool) -> Any:
     """A preset trained on the synthetic grammar (once per run and seed)."""
     key = (preset, seed)
     if key not in _TRAINED:
-        pairs = synthetic_pairs(PRESETS[preset], SHIPPED_PAIRS, seed=seed)
-        _TRAINED[key] = train(pairs, preset=PRESETS[preset], seed=seed, progress=not quiet)
+        # the same pairs and budget for each approach compared (smaller than the shipped
+        # recipe, so that the slower LTL decoder trains in comparable time)
+        chosen = with_epochs(PRESETS[preset], COMPARE_EPOCHS)
+        pairs = synthetic_pairs(chosen, COMPARE_PAIRS, seed=seed)
+        _TRAINED[key] = train(pairs, preset=chosen, seed=seed, progress=not quiet)
     return _TRAINED[key]
 
 

@@ -1409,6 +1409,18 @@ PAIR_VIA: tuple[str, ...] = (
     "{go} {VN}, making a stop at {UN} along the way",
     "{go} {VN}, but pass through {UN} first",
     "{go} {VN} and make sure you pass through {UN} on the way",
+    # passing through a place is visiting it on the way (never an avoidance)
+    "{go} {VN}, passing through {UN}",
+    "{go} {VN}, travelling through {UN}",
+    "{go} {VN}, traveling through {UN}",
+    "{go} {VN}, going through {UN}",
+    "{go} {VN} always passing through {UN}",
+    "{go} {VN} by passing through {UN}",
+    "{go} {VN} by going through {UN}",
+    "{go} {VN} by touching {UN}",
+    "{go} {VN} by way of {UN}",
+    "{go} {VN}, cutting through {UN}",
+    "{go} {VN} and pass through {UN} to get there",
 )
 #: An ordered list of go steps: ``{go}`` and the list ``{Q}`` (with its order words).
 LIST_T: tuple[str, ...] = (
@@ -2129,6 +2141,18 @@ SHUN_RELEASE: tuple[str, ...] = (
     "{go} {A} but not via {B}",
     "{go} {A}, just not through {B}",
     "don't use {B} to get to {A}",
+    # a permission after the goal is no obligation: B may follow, it need not
+    "{avoid} {B} and {go} {A}. if you have {reached} {A} then you can go to {B2}",
+    "{avoid} {B} and {go} {A}. if you reached {A} then you may go to {B2}",
+    "{avoid} {B} and {go} {A}. once you've {reached} {A} you can go to {B2} or stay",
+    "{go} {A} {avoiding} {B}. if you get to {A} you can then go to {B2}",
+    "{go} {A} {avoiding} {B}. if you have {reached} {A} then you may go to {B2}",
+    "{go} {A} but {avoid} {B}. if you reached {A} you can head to {B2} or stay put",
+    "{avoid} {B} while going to {A}. once there, you may go to {B2}",
+    "{go} {A} without first {entering} {B}",
+    "{go} {A} without first passing through {B}",
+    "{go} {A} without first going through {B}",
+    "{go} {A} without passing through {B} first",
 )
 #: One goal ``{X}`` and two or three places never entered (``{Nb}``: "B and C").
 GO_AVOID_BOTH: tuple[str, ...] = (
