@@ -209,6 +209,18 @@ def test_export_is_deterministic_and_verified(tiny, exported: Path, tmp_path: Pa
         export_checkpoint(exported.with_suffix(".pt"), tmp_path / "model.onnx")
 
 
+def test_export_names_its_missing_dependencies(tiny, tmp_path: Path, monkeypatch) -> None:
+    import importlib.util
+
+    from apmdp.errors import MissingDependencyError
+    from apmdp.lang.export import export_onnx
+
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name: None)
+    with pytest.raises(MissingDependencyError, match=r"onnx and onnxscript.*apmdp\[train\]"):
+        export_onnx(tiny, tmp_path / "m.json")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_dynamic_batch_and_source_length(exported: Path) -> None:
     model = load_model(exported)
     backend = model.backend

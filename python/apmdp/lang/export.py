@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import importlib.util
 import json
 import logging
 import os
@@ -40,7 +41,7 @@ from torch import nn
 
 from apmdp._fileio import atomic_write_bytes
 from apmdp._messages import quote
-from apmdp.errors import CheckpointError, InvalidArgumentError
+from apmdp.errors import CheckpointError, InvalidArgumentError, MissingDependencyError
 from apmdp.lang.model import Seq2Seq
 from apmdp.lang.onnx_backend import (
     FORMAT,
@@ -121,6 +122,17 @@ class _Step(nn.Module):
         mask: torch.Tensor,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         return self.net._step(prev, state, enc, keys, mask)
+
+
+def _require_exporter() -> None:
+    """The exporter's own dependencies (``onnx``, ``onnxscript``), or how to install them."""
+    missing = [m for m in ("onnx", "onnxscript") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise MissingDependencyError(
+            f"exporting a model to ONNX needs {' and '.join(missing)}, which "
+            f"{'is' if len(missing) == 1 else 'are'} not installed; install them with "
+            "`pip install 'apmdp[train]'`"
+        )
 
 
 @contextlib.contextmanager
@@ -238,8 +250,10 @@ def export_onnx(
         CheckpointError: the export does not reproduce the network.
         InvalidArgumentError: ``out`` is neither a folder nor a ``.json`` path, or the model
             has no torch network.
+        MissingDependencyError: onnx, onnxscript or onnxruntime is not installed.
         OutputFileError: a file cannot be written there.
     """
+    _require_exporter()
     manifest_file = manifest_path(out, "model", Path("."))
     net = translator.network
     was_training = net.training
