@@ -105,3 +105,20 @@ def test_more_places_than_the_model_can_write_is_refused(tiny) -> None:
     command = "visit " + ", then ".join(f"room {k}" for k in range(12))
     with pytest.raises(CoverageError, match="handles at most 10"):
         tiny.translate(command, propositions=props)
+
+
+def test_sketch_training_is_reproducible_bit_for_bit(tiny) -> None:
+    again = train(
+        generate_sketches(1500, seed=2),
+        preset=SKETCH,
+        model=TINY,
+        training=FAST,
+        seed=4,
+        progress=False,
+    )
+    assert again.source_vocab.itos == tiny.source_vocab.itos
+    assert again.target_vocab.itos == tiny.target_vocab.itos
+    ours, theirs = tiny.network.state_dict(), again.network.state_dict()
+    assert list(ours) == list(theirs)
+    for name in ours:
+        assert torch.equal(ours[name], theirs[name]), name

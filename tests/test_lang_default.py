@@ -13,7 +13,7 @@ from apmdp.lang.lifting import CORPUS_PROPOSITIONS
 from apmdp.lang.sketch import Item, Sketch, parse_sketch, verbalise
 
 # the shipped model runs on the language runtime (installed by make test)
-pytest.importorskip("torch", reason="the shipped model needs the apmdp[lang] runtime")
+pytest.importorskip("onnxruntime", reason="the shipped model needs the apmdp[lang] runtime")
 
 ALPHABET = corpus_alphabet()
 

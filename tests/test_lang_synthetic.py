@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from apmdp.lang.lifting import CORPUS_PROPOSITIONS, Lexicon
-from apmdp.lang.sketch import GLOBAL_KINDS, KINDS, STEP_KINDS, Sketch, parse_sketch
+from apmdp.lang.sketch import GLOBAL_KINDS, KINDS, STEP_KINDS, Sketch, parse_sketch, verbalise
 from apmdp.lang.synthetic import generate, generate_sketches
 from apmdp.ltl import parse
 
@@ -280,8 +280,9 @@ def test_extra_kinds_appear() -> None:
             r"(^|[,.;] )(no|never|not) (the )?\w+|no-go|\bskip\b|stay off|don't use", p.sentence
         )
 
-    def raw_name(p, s):
-        return re.search(r"\b[a-z]+_[a-z0-9]+\b", p.sentence)
+    def raw_name(p, s):  # read-backs, which name places so by design, aside
+        readback = p.sentence == verbalise(s)
+        return not readback and re.search(r"\b[a-z]+_[a-z0-9]+\b", p.sentence)
 
     shares = {
         f.__name__: _share(f)
@@ -335,3 +336,9 @@ def test_extra_tables_name_their_places() -> None:
             assert all(slot in template for slot in slots), (name, template)
     for template in ph.NEVER_THEN_STEPS + ph.GO_AVOID_BOTH:
         assert re.search(r"\{N[aobn12]\}", template), template
+
+
+def test_some_commands_are_read_backs_of_their_sketch() -> None:
+    pairs = generate_sketches(4000, seed=9)
+    readbacks = [p for p in pairs if p.sentence == verbalise(parse_sketch(p.formula))]
+    assert 0.03 < len(readbacks) / len(pairs) < 0.08

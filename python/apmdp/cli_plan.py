@@ -1,8 +1,10 @@
 """``apmdp plan``: from an English command (or LTL) to a checked plan, as text or JSON.
 
 The JSON document (``--json``) is the interface for other planners and tools; its schema
-is :data:`SCHEMA` (``"apmdp.plan/1"``) and is documented in the README. Fields are only
-ever added under the same schema name, never renamed or removed.
+is :data:`SCHEMA` (``"apmdp.plan/2"``) and is documented in the README. Fields are only
+ever added under the same schema name, never renamed or removed; a change of meaning gets a
+new name (``/2``: ``stats.seconds.translate`` is the translation, the automaton's time is
+``stats.seconds.automaton``).
 
 Exit status: 0 when solved, 1 when the task is infeasible, unsupported or over budget (one
 line on stderr says why; ``--json`` still prints the document), 2 on bad input (unknown
@@ -47,7 +49,7 @@ __all__ = [
 Subparsers = Any
 
 #: The name and version of the ``--json`` schema.
-SCHEMA = "apmdp.plan/1"
+SCHEMA = "apmdp.plan/2"
 
 
 # -- shared by plan, fly, world and automaton ------------------------------------------------

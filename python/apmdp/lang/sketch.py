@@ -337,6 +337,10 @@ class SketchState:
         group: members of the any-order group that the current item continues.
         asks: something other than ``from`` was written.
         done: the end token was written.
+        avoided: the places of ``never`` items.
+        kept: the places of ``always`` items.
+        visited: places of steps (``go any settle hold``).
+        origin: a ``from`` item was written.
     """
 
     expect: str = "kind"
@@ -348,6 +352,10 @@ class SketchState:
     group: int = 0
     asks: bool = False
     done: bool = False
+    avoided: frozenset[str] = frozenset()
+    kept: frozenset[str] = frozenset()
+    visited: frozenset[str] = frozenset()
+    origin: bool = False
 
 
 class SketchGrammar:
@@ -355,7 +363,10 @@ class SketchGrammar:
 
     Decoding masked by it ends only with a well-formed sketch that uses every referent
     (every place the command names is given a role), so a translation can never drop a
-    place.
+    place. It also rules out sketches that no command means, which keeps a decoder from
+    looping on long outputs: a place avoided for the whole task is never also visited,
+    kept or avoided twice; a place kept throughout is not kept twice; there is at most one
+    origin.
 
     Args:
         itos: the target vocabulary (id -> token), specials included.
@@ -382,8 +393,19 @@ class SketchGrammar:
             return SketchState(done=True, used=state.used)
         if token_id in self.atoms:
             a = self.atoms[token_id]
+            roles: dict[str, object] = {}
+            if state.kind == "never":
+                roles["avoided"] = state.avoided | {a}
+            elif state.kind == "always":
+                roles["kept"] = state.kept | {a}
+            elif state.kind in ("go", "any", "settle", "hold"):
+                roles["visited"] = state.visited | {a}
             return _replace(
-                state, expect="more", item_atoms=state.item_atoms | {a}, used=state.used | {a}
+                state,
+                expect="more",
+                item_atoms=state.item_atoms | {a},
+                used=state.used | {a},
+                **roles,
             )
         if token_id == self.or_id:
             return _replace(state, expect="atom")
@@ -392,15 +414,16 @@ class SketchGrammar:
         if kind in GLOBAL_KINDS:
             group = state.group  # a constraint between members does not end the group
         pending = kind in ("hold", "shun") or (state.pending and kind in GLOBAL_KINDS)
-        return SketchState(
+        return _replace(
+            state,
             expect="atom",
             kind=kind,
             item_atoms=frozenset(),
-            used=state.used,
             pending=pending,
             settled=state.settled or kind == "settle",
             group=group,
             asks=state.asks or kind != "from",
+            origin=state.origin or kind == "from",
         )
 
     def allowed(
@@ -432,13 +455,20 @@ class SketchGrammar:
     ) -> list[int]:
         """The tokens the sketch syntax allows next (lengths aside)."""
         if state.expect == "atom":
-            return [i for i, a in self.atoms.items() if a in refs and a not in state.item_atoms]
+            return [
+                i
+                for i, a in self.atoms.items()
+                if a in refs and a not in state.item_atoms and self._fits(state, a, refs)
+            ]
         out: list[int] = []
         if (
             state.expect == "more"
             and self.or_id is not None
             and state.kind != "from"
-            and any(a in refs and a not in state.item_atoms for a in self.atoms.values())
+            and any(
+                a in refs and a not in state.item_atoms and self._fits(state, a, refs)
+                for a in self.atoms.values()
+            )
         ):
             out.append(self.or_id)
         if required <= state.used and not state.pending and state.asks:
@@ -450,8 +480,31 @@ class SketchGrammar:
                 continue
             if kind == "any" and state.kind == "any" and state.group >= MAX_ANY_GROUP:
                 continue
+            if kind == "from" and state.origin:
+                continue
+            probe = self.step(state, i)
+            if not any(a in refs and self._fits(probe, a, refs) for a in self.atoms.values()):
+                continue  # no place could fill the item
             out.append(i)
         return out
+
+    @staticmethod
+    def _fits(state: SketchState, atom: str, refs: Collection[str]) -> bool:
+        """Whether the current item may name ``atom`` (see the class docstring)."""
+        kind = state.kind
+        if kind == "never":
+            if atom in state.avoided | state.visited | state.kept:
+                return False
+            # a pending until still needs a place to reach that is not avoided
+            taken = state.avoided | state.item_atoms | {atom}
+            return not state.pending or any(b not in taken for b in refs)
+        if kind == "always":
+            return atom not in state.kept | state.avoided
+        if kind in ("go", "any", "settle", "hold"):
+            return atom not in state.avoided
+        if kind == "shun":  # the step it waits for needs a place that is not avoided
+            return any(b not in state.avoided for b in refs)
+        return True
 
     @staticmethod
     def _cost(state: SketchState, required: frozenset[str]) -> int:
@@ -683,6 +736,9 @@ def verbalise(sketch: Sketch, *, name: object = None) -> str:
             constraints.append(f"stay in {alts(item.atoms)} the whole time")
     if constraints:
         text = "; ".join([text, *constraints]) if text else "; ".join(constraints)
+    origins = [a for item in sketch.items if item.kind == "from" for a in item.atoms]
+    if origins:
+        text = f"starting from {alts(origins, 'and')}, {text}"
     return text
 
 
