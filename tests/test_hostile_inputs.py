@@ -397,7 +397,13 @@ def test_hostile_checkpoints(tmp_path: Path) -> None:
     p = base()
     p["target_vocab"] = [f"w{i}" for i in range(99_000)]
     p["config"]["embedding"] = p["config"]["hidden"] = 4096
-    cases[save("config.pt", p)] = ("weight 'src_embed.weight'", "the config needs (171, 4096)")
+    from apmdp.lang.tokens import SPECIALS
+
+    words = len(SPECIALS) + len(p["source_vocab"])  # the stored words and the 4 specials
+    cases[save("config.pt", p)] = (
+        "weight 'src_embed.weight'",
+        f"the config needs ({words}, 4096)",
+    )
     # a weight that is a stride-0 view of one number claims 4096 x 10^6 elements
     p = base()
     p["state_dict"]["src_embed.weight"] = torch.zeros(1).expand(10**6, 4096)
