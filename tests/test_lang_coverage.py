@@ -103,8 +103,12 @@ def test_error_messages_quote_a_bounded_escaped_command(tiny) -> None:
 def test_more_places_than_the_model_can_write_is_refused(tiny) -> None:
     props = [f"room_{k}" for k in range(12)]
     command = "visit " + ", then ".join(f"room {k}" for k in range(12))
-    with pytest.raises(CoverageError, match="handles at most 10"):
+    assert tiny.max_places == 6  # the most places of a training command
+    with pytest.raises(CoverageError, match="handles at most 6"):
         tiny.translate(command, propositions=props)
+    seven = "visit " + ", then ".join(f"room {k}" for k in range(7))
+    with pytest.raises(CoverageError, match="names 7 places"):
+        tiny.translate(seven, propositions=props)
 
 
 def test_sketch_training_is_reproducible_bit_for_bit(tiny) -> None:

@@ -336,9 +336,3 @@ def test_extra_tables_name_their_places() -> None:
             assert all(slot in template for slot in slots), (name, template)
     for template in ph.NEVER_THEN_STEPS + ph.GO_AVOID_BOTH:
         assert re.search(r"\{N[aobn12]\}", template), template
-
-
-def test_some_commands_are_read_backs_of_their_sketch() -> None:
-    pairs = generate_sketches(4000, seed=9)
-    readbacks = [p for p in pairs if p.sentence == verbalise(parse_sketch(p.formula))]
-    assert 0.03 < len(readbacks) / len(pairs) < 0.08

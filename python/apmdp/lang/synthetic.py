@@ -34,7 +34,7 @@ from apmdp.lang import phrases as ph
 from apmdp.lang.corpus import Pair
 from apmdp.lang.lifting import CORPUS_PROPOSITIONS, NUMBER_WORDS, Lexicon, expressions
 from apmdp.lang.phrases import PHRASES, SLOTS
-from apmdp.lang.sketch import parse_sketch, verbalise
+from apmdp.lang.sketch import parse_sketch
 
 __all__ = ["PHRASES", "SLOTS", "TEMPLATES", "generate", "generate_sketches", "surface"]
 
@@ -1474,10 +1474,6 @@ class _Extra:
         return _fill(r, t, args), sketch
 
 
-#: Share of pairs whose command is the read-back of its sketch (:func:`verbalise`).
-_READ_BACK_SHARE = 0.05
-
-
 def generate_sketches(
     n: int,
     *,
@@ -1518,9 +1514,7 @@ def generate_sketches(
     "skip A", "A is a no-go"). Every sentence then gets casual typing of function words
     (:data:`apmdp.lang.phrases.CASUAL`: "dont", "thru", "u", "b4", ...): in a quarter of
     them at a rate of .25-.7 per eligible word (with a doubled letter now and then), in
-    the rest at .03; place phrases are never touched. The last .05 of the draws keep
-    their sketch but take its read-back (:func:`apmdp.lang.sketch.verbalise`) as the
-    command.
+    the rest at .03; place phrases are never touched.
 
     Raises:
         ValueError: no proposition given has a referring expression.
@@ -1548,10 +1542,5 @@ def generate_sketches(
                 continue
         units, globs = sampler.sample()
         sampler.ground(units, globs)
-        sentence, sketch = real.command(units, globs)
-        if x >= 1.0 - _READ_BACK_SHARE:
-            # the read-back's own words ("go to A, then ...; never enter B"), as a user who
-            # copies what apmdp understood, or edits it, would type them
-            sentence = verbalise(parse_sketch(sketch))
-        out.append(Pair(sentence, sketch))
+        out.append(Pair(*real.command(units, globs)))
     return out

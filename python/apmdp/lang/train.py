@@ -232,6 +232,7 @@ def _train(
         "training": asdict(tcfg),
         "pairs": len(pairs),
         "pairs_left_out": left_out,
+        "max_places": max((len(ex.referents) for ex in examples), default=0),
         "propositions": list(props),
         "torch_seed": torch_seed,
         "torch": torch.__version__,

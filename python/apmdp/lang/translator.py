@@ -346,8 +346,17 @@ class Translator:
 
     @property
     def max_places(self) -> int:
-        """The most places one command may name (the placeholders the model can write)."""
-        return sum(1 for t in self.target_vocab.itos if is_placeholder(t))
+        """The most places one command may name.
+
+        The placeholders the model can write, and no more than the most places of a
+        training command (``meta["max_places"]``): past what it was trained on, a model's
+        output is a guess, so such a command is refused rather than translated.
+        """
+        writable = sum(1 for t in self.target_vocab.itos if is_placeholder(t))
+        trained = self.meta.get("max_places")
+        if isinstance(trained, int) and not isinstance(trained, bool) and trained > 0:
+            return min(writable, trained)
+        return writable
 
     def _refusal(
         self, sentence: str, ex: Example, props: Sequence[str], strict: bool
@@ -371,7 +380,8 @@ class Translator:
         if len(ex.referents) > self.max_places:
             return CoverageError(
                 f"cannot translate {shown}: it names {len(ex.referents)} places "
-                f"({', '.join(ex.referents)}), and this model handles at most {self.max_places}",
+                f"({', '.join(ex.referents)}), and this model handles at most {self.max_places} "
+                "(the most it was trained on); split the command",
                 tuple(ex.referents[self.max_places :]),
             )
         if self.config.coverage:
