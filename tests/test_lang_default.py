@@ -71,7 +71,7 @@ def test_a_place_the_world_lacks_is_refused(model) -> None:
 
 
 def random_sketch(rng: np.random.Generator) -> Sketch:
-    """A random sketch of the fragment over the corpus' propositions (distinct places)."""
+    """A random sketch of the fragment over 1 to 6 of the corpus' propositions."""
     rooms_and_marks = [p for p in CORPUS_PROPOSITIONS if not p.endswith("_floor")]
     floors = [p for p in CORPUS_PROPOSITIONS if p.endswith("_floor")]
     pool = list(rng.permutation(rooms_and_marks))
@@ -94,13 +94,14 @@ def random_sketch(rng: np.random.Generator) -> Sketch:
         items.append(Item("never", tuple(pool.pop() for _ in range(int(rng.integers(1, 3))))))
     if rng.random() < 0.3:
         items.append(Item("always", (str(rng.choice(floors)),)))
-    return parse_sketch(" ".join(Sketch(tuple(items)).tokens()))
+    sketch = parse_sketch(" ".join(Sketch(tuple(items)).tokens()))
+    return sketch if len(sketch.places) <= 6 else random_sketch(rng)  # the trained range
 
 
 def test_reading_back_then_translating_gives_the_same_task(model) -> None:
     rng = np.random.default_rng(11)
     wrong = []
-    n = 60
+    n = 100
     for _ in range(n):
         sketch = random_sketch(rng)
         text = verbalise(sketch)
