@@ -365,6 +365,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-folds", type=int, help="run only the first folds of each job")
     ap.add_argument("--quiet", action="store_true")
     ap.add_argument("--list", action="store_true", help="list the jobs and exit")
+    ap.add_argument(
+        "--report-only",
+        action="store_true",
+        help="run no job: rebuild report.md/json from the jobs saved under --out",
+    )
     args = ap.parse_args(argv)
     if args.list:
         for j in JOBS.values():
@@ -376,9 +381,7 @@ def main(argv: list[str] | None = None) -> int:
     jobs_dir = args.out / "jobs"
     jobs_dir.mkdir(parents=True, exist_ok=True)
     args.errors_dir.mkdir(parents=True, exist_ok=True)
-    jobs_dir.mkdir(parents=True, exist_ok=True)
-    args.errors_dir.mkdir(parents=True, exist_ok=True)
-    for name in args.jobs.split(","):
+    for name in [] if args.report_only else args.jobs.split(","):
         job = JOBS[name.strip()]
         if args.max_folds:
             job = Job(**{**job.__dict__, "max_folds": args.max_folds})
