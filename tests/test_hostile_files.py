@@ -13,6 +13,7 @@ import contextlib
 import errno
 import os
 import stat
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -245,17 +246,19 @@ def test_failed_rename_names_the_destination(tmp_path: Path, monkeypatch) -> Non
     assert path.read_text() == "{}" and [p.name for p in tmp_path.iterdir()] == ["summary.json"]
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes anywhere")
-def test_read_only_folder_is_an_os_error(tmp_path: Path) -> None:
+def test_read_only_folder_is_an_os_error(tmp_path: Path, monkeypatch) -> None:
     folder = tmp_path / "ro"
     folder.mkdir()
-    folder.chmod(0o555)
-    try:
-        with pytest.raises(PermissionError) as info:
-            atomic_write_text(folder / "x.txt", "x")
-        assert info.value.filename == str(folder / "x.txt")
-    finally:
-        folder.chmod(0o755)
+
+    # as root (here, and in CI) a mode of 0o555 does not stop a write: make the temporary
+    # file's creation fail as a read-only folder makes it fail for anyone else
+    def mkstemp(*args: object, **kwargs: object) -> tuple[int, str]:
+        raise PermissionError(errno.EACCES, "Permission denied", str(folder))
+
+    monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+    with pytest.raises(PermissionError) as info:
+        atomic_write_text(folder / "x.txt", "x")
+    assert info.value.filename == str(folder / "x.txt")
     assert list(folder.iterdir()) == []
 
 
