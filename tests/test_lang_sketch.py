@@ -177,3 +177,15 @@ def test_grammar_walks_end_in_sketches_that_use_every_referent(seed: int) -> Non
     sketch = parse_sketch(out)
     assert set(sketch.places) == refs
     sketch.formula_text()
+
+
+def test_grammar_counts_an_any_order_group_across_constraints() -> None:
+    grammar = SketchGrammar(VOCAB)
+    refs = {f"#{k}" for k in range(7)}
+    state = grammar.start()
+    any_id = VOCAB.index("any")
+    # five members with a constraint between them: a sixth member is not allowed
+    for tok in ["any", "#0", "any", "#1", "never", "#6", "any", "#2", "any", "#3", "any", "#4"]:
+        state = grammar.step(state, VOCAB.index(tok))
+    assert any_id not in grammar.allowed(state, 30, refs)
+    assert VOCAB.index("go") in grammar.allowed(state, 30, refs)

@@ -334,7 +334,7 @@ class SketchState:
         used: every atom used so far.
         pending: a hold/shun waits for its go/settle step.
         settled: a settle step was written (no more steps).
-        group: members of the any-order group that the current item continues.
+        group: members of the any-order group written so far (0 after any other step).
         asks: something other than ``from`` was written.
         done: the end token was written.
         avoided: the places of ``never`` items.
@@ -410,9 +410,8 @@ class SketchGrammar:
         if token_id == self.or_id:
             return _replace(state, expect="atom")
         kind = self.itos[token_id]
-        group = state.group + 1 if kind == "any" and state.kind == "any" else int(kind == "any")
-        if kind in GLOBAL_KINDS:
-            group = state.group  # a constraint between members does not end the group
+        # members of the current any-order run; a constraint between members does not end it
+        group = state.group if kind in GLOBAL_KINDS else state.group + 1 if kind == "any" else 0
         pending = kind in ("hold", "shun") or (state.pending and kind in GLOBAL_KINDS)
         return _replace(
             state,
@@ -478,7 +477,7 @@ class SketchGrammar:
                 continue
             if state.pending and kind not in ("go", "settle", *GLOBAL_KINDS):
                 continue
-            if kind == "any" and state.kind == "any" and state.group >= MAX_ANY_GROUP:
+            if kind == "any" and state.group >= MAX_ANY_GROUP:
                 continue
             if kind == "from" and state.origin:
                 continue

@@ -133,8 +133,9 @@ def make_target(formula: str, example: Example, *, lifted: bool) -> list[str]:
     Returns:
         The target tokens.
     """
-    sketch = formula.split()[:1] and formula.split()[0] in KINDS
-    toks = formula.split() if sketch else formula_tokens(formula)
+    words = formula.split()
+    sketch = bool(words) and words[0] in KINDS
+    toks = words if sketch else formula_tokens(formula)
     if not lifted:
         return toks
     index = {name: k for k, name in enumerate(example.referents)}
