@@ -1,21 +1,27 @@
-"""The abstract levels: block graphs (rooms, floors) and the level of a proposition.
+"""The world's hierarchy: the chain of partitions, the block graphs and the level rule.
 
 A hierarchy is a chain of partitions of the free cells: level 0 cells, level 1 rooms,
-level 2 floors (every room lies on one floor). A proposition's level is the highest level
-whose blocks determine its truth (the paper's definition): the proposition is constant on
-every block of that level.
+level 2 floors (every room lies on one floor). A set of cells (a proposition, a guard) is
+*determined* by a level when it is constant on every block of that level; its level is the
+highest level that determines it (the paper's definition). Levels are nested, so a level
+that determines a set implies every lower level does.
+
+There is one :class:`Hierarchy` per world (``world.hierarchy``, built on first use) and
+one rule for everyone: :meth:`Hierarchy.level_of` (``World.level``, AP-MDP's syntactic
+rule over propositions) and :meth:`Hierarchy.highest` (AP-MDP's semantic rule, over
+guards that answer ``determines`` per level from their own data).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from apmdp.errors import RoomSplitError, WorldError
+from apmdp.errors import RoomSplitError, UnknownPlaceError, WorldError
 
-__all__ = ["BlockGraph", "Partition", "block_graph", "level_of_mask", "partition"]
+__all__ = ["BlockGraph", "Hierarchy", "Partition", "partition"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,39 +108,114 @@ def partition(
     return out
 
 
-@dataclass(frozen=True, eq=False)
 class BlockGraph:
-    """Adjacency between the blocks of one level (rooms or floors), with boundary cells.
+    """The blocks of one level (rooms or floors), their adjacency and boundary cells.
 
     Block A is adjacent to block B when some action moves a cell of A into B (horizontal
     neighbours, or a vertical opening such as the shaft). The relation is symmetric, since
-    moves between free cells are reversible.
+    moves between free cells are reversible. What depends on the moves (the adjacency, the
+    boundary cells) is computed on first use, from one pass over the successor table.
+
+    Blocks are named by *number* in the methods of the world's API (``neighbours``,
+    ``adjacent``, ``boundary``, ``pairs``: ``room_N`` / ``floor_N``) and by *index* k
+    (``blocks[k]``, the index of ``World.room_index`` / ``floor_index``) in the arrays.
 
     Attributes:
         level: 1 for rooms, 2 for floors.
-        blocks: Block numbers (``room_N`` / ``floor_N``), sorted; block *index* k is
-            ``blocks[k]`` (the index used by ``World.room_index`` / ``floor_index``).
-        edges: int32 [m, 2], directed pairs of adjacent block indices (a, b), a != b,
-            sorted lexicographically; both directions are present.
-        boundary_indptr: int64 [m+1]; the boundary cells of edge e are
-            ``boundary_cells[boundary_indptr[e]:boundary_indptr[e+1]]``.
-        boundary_cells: int32, free-cell indices: the cells of block a having a neighbour
-            (one action away) in block b, sorted, per edge.
+        blocks: Block numbers, sorted.
+        n_blocks: ``len(blocks)``.
+        block_of_cell: int32 [n_cells] (read-only), the block index of every free cell.
+        sizes: int64 [n_blocks], cells per block.
+        parent: int [n_blocks], the index of the block of the next level up holding each
+            block (``None`` at the top level).
     """
 
-    level: int
-    blocks: tuple[int, ...]
-    edges: np.ndarray
-    boundary_indptr: np.ndarray
-    boundary_cells: np.ndarray
-    _pos: dict[int, int] = field(default_factory=dict, repr=False)
+    def __init__(
+        self,
+        level: int,
+        blocks: tuple[int, ...],
+        block_of_cell: np.ndarray,
+        sizes: np.ndarray,
+        parent: np.ndarray | None,
+        successors: Callable[[], np.ndarray],
+    ) -> None:
+        self.level = level
+        self.blocks = blocks
+        self.n_blocks = len(blocks)
+        self.block_of_cell = block_of_cell
+        self.sizes = sizes
+        self.parent = parent
+        self._successors = successors
+        self._pos: dict[int, int] | None = None
+        self._edges: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._boundary: tuple[np.ndarray, np.ndarray] | None = None
+        self._rep: np.ndarray | None = None
 
-    def __post_init__(self) -> None:
-        self._pos.update({b: k for k, b in enumerate(self.blocks)})
+    # ------------------------------------------------------------------ the planner's view
+
+    @property
+    def representative(self) -> np.ndarray:
+        """int64 [n_blocks] (read-only): one cell of each block, its lowest index."""
+        if self._rep is None:
+            n = self.block_of_cell.shape[0]
+            rep = np.empty(self.n_blocks, dtype=np.int64)
+            # Written from the highest cell down: the lowest index of each block stays.
+            rep[self.block_of_cell[::-1]] = np.arange(n - 1, -1, -1, dtype=_index_dtype(n))
+            rep.setflags(write=False)
+            self._rep = rep
+        return self._rep
+
+    def _adjacency(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(edges, table, degree)``, built once from the successor table."""
+        if self._edges is None:
+            succ = self._successors()
+            boc = self.block_of_cell
+            nb = self.n_blocks
+            keys = []
+            for a in range(succ.shape[1]):
+                dst = boc[succ[:, a]]
+                cross = dst != boc
+                src = boc[cross].astype(np.int64)
+                keys.append(np.unique(src * nb + dst[cross].astype(np.int64)))
+            key = np.unique(np.concatenate(keys)) if keys else np.zeros(0, dtype=np.int64)
+            src, dst_b = key // nb, key % nb
+            degree = np.bincount(src, minlength=nb).astype(np.int32)
+            k = max(1, int(degree.max()) if degree.size else 1)
+            table = np.repeat(np.arange(nb, dtype=np.int32)[:, None], k, axis=1)
+            if key.size:
+                starts = np.concatenate([[0], np.cumsum(degree)[:-1]])
+                col = np.arange(key.shape[0]) - np.repeat(starts, degree)
+                table[src, col] = dst_b
+            edges = np.stack([src, dst_b], axis=1).astype(np.int32)
+            for arr in (edges, table, degree):
+                arr.setflags(write=False)
+            self._edges = (edges, table, degree)
+        return self._edges
+
+    @property
+    def edges(self) -> np.ndarray:
+        """int32 [m, 2]: directed pairs (a, b) of adjacent block indices, sorted; both ways."""
+        return self._adjacency()[0]
+
+    @property
+    def table(self) -> np.ndarray:
+        """int32 [n_blocks, k]: each block's adjacent blocks (ascending), padded with itself.
+
+        A successor table (action j of block a leads to ``table[a, j]``): the block MDP's
+        "to block b" actions.
+        """
+        return self._adjacency()[1]
+
+    @property
+    def degree(self) -> np.ndarray:
+        """int32 [n_blocks]: the number of adjacent blocks of each block."""
+        return self._adjacency()[2]
+
+    # ------------------------------------------------------------------ the world's API
 
     def _index(self, block: int) -> int:
-        from apmdp.errors import UnknownPlaceError
-
+        if self._pos is None:
+            self._pos = {b: k for k, b in enumerate(self.blocks)}
         try:
             return self._pos[int(block)]
         except (KeyError, TypeError, ValueError):
@@ -143,18 +224,17 @@ class BlockGraph:
 
     def _edge(self, a: int, b: int) -> int | None:
         ia, ib = self._index(a), self._index(b)
-        key = np.int64(ia) * len(self.blocks) + ib
-        keys = self.edges[:, 0].astype(np.int64) * len(self.blocks) + self.edges[:, 1]
-        e = int(np.searchsorted(keys, key))
-        if e < keys.shape[0] and keys[e] == key:
+        edges = self.edges
+        lo, hi = np.searchsorted(edges[:, 0], [ia, ia + 1])
+        e = int(lo + np.searchsorted(edges[lo:hi, 1], ib))
+        if e < hi and int(edges[e, 1]) == ib:
             return e
         return None
 
     def neighbours(self, block: int) -> tuple[int, ...]:
         """Block numbers adjacent to ``block`` (by number), sorted."""
         ia = self._index(block)
-        lo, hi = np.searchsorted(self.edges[:, 0], [ia, ia + 1])
-        return tuple(self.blocks[int(b)] for b in self.edges[lo:hi, 1])
+        return tuple(self.blocks[int(b)] for b in self.table[ia, : int(self.degree[ia])])
 
     def adjacent(self, a: int, b: int) -> bool:
         """Whether block ``a`` is adjacent to block ``b`` (numbers)."""
@@ -173,85 +253,155 @@ class BlockGraph:
         e = self._edge(a, b)
         if e is None:
             return np.empty(0, dtype=np.int32)
-        return self.boundary_cells[self.boundary_indptr[e] : self.boundary_indptr[e + 1]]
+        indptr, cells = self._boundaries()
+        return cells[indptr[e] : indptr[e + 1]]
 
     def pairs(self) -> list[tuple[int, int]]:
         """All adjacent (a, b) block-number pairs, both directions, sorted."""
         return [(self.blocks[int(a)], self.blocks[int(b)]) for a, b in self.edges]
 
+    def _boundaries(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(indptr [m+1], cells)``: the boundary cells of edge e, sorted, built once."""
+        if self._boundary is None:
+            succ = self._successors()
+            boc = self.block_of_cell
+            nb = self.n_blocks
+            n = succ.shape[0]
+            pairs, cells = [], []
+            for act in range(succ.shape[1]):
+                dst = boc[succ[:, act]]
+                cross = np.flatnonzero(dst != boc)
+                pairs.append(boc[cross].astype(np.int64) * nb + dst[cross])
+                cells.append(cross)
+            pair, cell = np.concatenate(pairs), np.concatenate(cells)
+            if nb * nb * n < 2**62:
+                key = np.unique(pair * n + cell)
+                pair, cell = key // n, key % n
+            else:
+                order = np.lexsort((cell, pair))
+                pair, cell = pair[order], cell[order]
+                keep = np.ones(pair.shape[0], dtype=bool)
+                keep[1:] = (pair[1:] != pair[:-1]) | (cell[1:] != cell[:-1])
+                pair, cell = pair[keep], cell[keep]
+            starts = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]]) if pair.size else pair
+            indptr = np.append(starts, pair.shape[0]).astype(np.int64)
+            boundary = cell.astype(np.int32)
+            for arr in (indptr, boundary):
+                arr.setflags(write=False)
+            self._boundary = (indptr, boundary)
+        return self._boundary
 
-def block_graph(
-    level: int, blocks: tuple[int, ...], block_index: np.ndarray, succ: np.ndarray
-) -> BlockGraph:
-    """Build the block graph of one level from the successor table.
-
-    Args:
-        level: The level number (1 rooms, 2 floors).
-        blocks: Block numbers, sorted.
-        block_index: int32 [n], block index of each free cell.
-        succ: int32 [n, 6], the successor table.
-
-    Returns:
-        The :class:`BlockGraph`.
-    """
-    nb = len(blocks)
-    n = succ.shape[0]
-    fits = nb * nb * n < 2**62
-    parts_key, parts_pair, parts_cell = [], [], []
-    for act in range(succ.shape[1]):
-        dst = block_index[succ[:, act]]
-        cross = np.flatnonzero(dst != block_index)
-        pair = block_index[cross].astype(np.int64) * nb + dst[cross]
-        if fits:
-            parts_key.append(pair * n + cross)
-        else:
-            parts_pair.append(pair)
-            parts_cell.append(cross)
-    if fits:
-        key = np.sort(np.concatenate(parts_key))
-        key = key[np.r_[True, key[1:] != key[:-1]]] if key.size else key
-        pair, cells = key // n, key % n
-    else:
-        pair, cells = np.concatenate(parts_pair), np.concatenate(parts_cell)
-        order = np.lexsort((cells, pair))
-        pair, cells = pair[order], cells[order]
-        keep = np.ones(pair.shape[0], dtype=bool)
-        keep[1:] = (pair[1:] != pair[:-1]) | (cells[1:] != cells[:-1])
-        pair, cells = pair[keep], cells[keep]
-    starts = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]]) if pair.size else pair
-    uniq = pair[starts]
-    edges = np.stack([uniq // nb, uniq % nb], axis=1).astype(np.int32)
-    indptr = np.append(starts, pair.shape[0]).astype(np.int64)
-    for arr in (edges, indptr):
-        arr.setflags(write=False)
-    boundary = cells.astype(np.int32)
-    boundary.setflags(write=False)
-    return BlockGraph(
-        level=level,
-        blocks=blocks,
-        edges=edges,
-        boundary_indptr=indptr,
-        boundary_cells=boundary,
-    )
+    def __repr__(self) -> str:
+        return f"BlockGraph(level={self.level}, blocks={self.n_blocks})"
 
 
-def level_of_mask(mask: np.ndarray, partitions: list[tuple[np.ndarray, np.ndarray]]) -> int:
-    """The highest level whose blocks determine the truth of a proposition.
+def _index_dtype(n: int) -> type[np.signedinteger]:
+    return np.int32 if n < 2**31 else np.int64
+
+
+class Hierarchy:
+    """The chain of partitions of a world's free cells, with a block graph per level.
+
+    Level 0 blocks are the cells, level ``L >= 1`` blocks are those of ``graphs[L]``
+    (rooms, floors); every block of a level lies inside one block of the next. A world
+    builds its hierarchy once (``world.hierarchy``); everything here is built on first use
+    and kept: nothing costs a pass over the cells per question asked, except
+    :meth:`determines` on an explicit mask.
 
     Args:
-        mask: bool [n], where the proposition holds.
-        partitions: For levels 1, 2, ...: (block index per cell, block sizes).
+        successors: returns the int32 [n_cells, n_actions] successor table (called when
+            the adjacency is first needed: a level question needs only the partitions).
+        levels: per level >= 1, lowest first: ``(block numbers, block index of every
+            cell, cells per block)``; each partition must refine the next one.
 
-    Returns:
-        0 if the proposition is not constant on the blocks of level 1; otherwise the highest
-        level k such that it is constant on every block of level k (levels are nested, so
-        constancy at level k implies it at every lower level).
+    Attributes:
+        n_cells: number of free cells.
+        top: the highest level.
+        graphs: ``graphs[L]`` is the :class:`BlockGraph` of level ``L`` for ``L >= 1``
+            (``graphs[0]`` is ``None``: level 0 is the cells themselves).
     """
-    level = 0
-    for k, (index, sizes) in enumerate(partitions, start=1):
-        counts = np.bincount(index, weights=mask, minlength=sizes.shape[0])
-        if np.all((counts == 0) | (counts == sizes)):
-            level = k
-        else:
-            break
-    return level
+
+    def __init__(
+        self,
+        successors: Callable[[], np.ndarray],
+        levels: list[tuple[tuple[int, ...], np.ndarray, np.ndarray]],
+    ) -> None:
+        if not levels:
+            raise WorldError("a hierarchy needs at least one level of blocks")
+        self.n_cells = int(levels[0][1].shape[0])
+        graphs: list[BlockGraph | None] = [None]
+        for i, (blocks, index, sizes) in enumerate(levels):
+            parent = None
+            if i + 1 < len(levels):
+                parent = np.zeros(len(blocks), dtype=np.int64)
+                parent[index] = levels[i + 1][1]
+                parent.setflags(write=False)
+            graphs.append(BlockGraph(i + 1, tuple(blocks), index, sizes, parent, successors))
+        self.graphs = graphs
+        self.top = len(levels)
+        self._ancestors: dict[tuple[int, int], np.ndarray] = {}
+
+    def graph(self, level: int) -> BlockGraph:
+        """The :class:`BlockGraph` of a level ``1 .. top``."""
+        if not (isinstance(level, int) and 1 <= level <= self.top):
+            raise WorldError(f"level {level!r} has no block graph (levels 1..{self.top})")
+        graph = self.graphs[level]
+        assert graph is not None
+        return graph
+
+    def n_blocks(self, level: int) -> int:
+        """Number of blocks at ``level`` (the number of cells at level 0)."""
+        return self.n_cells if level == 0 else self.graph(level).n_blocks
+
+    def block_of_cell(self, level: int) -> np.ndarray:
+        """int32 [n_cells]: the block index at ``level`` (1 .. top) of every cell."""
+        return self.graph(level).block_of_cell
+
+    def ancestors(self, level: int, up: int) -> np.ndarray:
+        """int64 [n_blocks(level)]: the block of level ``up`` (>= ``level``) holding each block."""
+        key = (level, up)
+        got = self._ancestors.get(key)
+        if got is None:
+            got = np.arange(self.n_blocks(level), dtype=np.int64)
+            for lv in range(level, up):
+                parent = self.graph(lv).parent
+                assert parent is not None
+                got = parent[got]
+            got.setflags(write=False)
+            self._ancestors[key] = got
+        return got
+
+    # ------------------------------------------------------------------ the level rule
+
+    def determines(self, level: int, mask: np.ndarray) -> bool:
+        """Whether the blocks of ``level`` determine ``mask`` (it is constant on each).
+
+        Args:
+            level: 0 .. top (level 0, the cells, determines every mask).
+            mask: bool [n_cells].
+        """
+        if level == 0:
+            return True
+        graph = self.graph(level)
+        m = np.asarray(mask, dtype=bool)
+        return bool(np.array_equal(m, m[graph.representative][graph.block_of_cell]))
+
+    def highest(self, determines: Callable[[int], bool]) -> int:
+        """The highest level for which ``determines(level)`` holds (0 if none above 0).
+
+        The one level rule: a set's level is the highest level whose blocks determine it,
+        and a sub-problem's the highest level that determines all of its sets. Since the
+        levels are nested it is found from the top down.
+        """
+        for level in range(self.top, 0, -1):
+            if determines(level):
+                return level
+        return 0
+
+    def level_of(self, mask: np.ndarray) -> int:
+        """The highest level whose blocks determine ``mask`` (bool [n_cells])."""
+        return self.highest(lambda level: self.determines(level, mask))
+
+    def __repr__(self) -> str:
+        sizes = ", ".join(str(self.n_blocks(lv)) for lv in range(self.top + 1))
+        return f"Hierarchy(blocks per level: {sizes})"

@@ -12,7 +12,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from apmdp.env.hierarchy import level_of_mask
 from apmdp.env.places import Place, parse_canonical
 from apmdp.errors import CellError, UnknownPropositionError
 
@@ -216,10 +215,7 @@ class Labelling:
         elif kind == "floor":
             lvl = 2
         else:
-            lvl = level_of_mask(
-                self.mask(name),
-                [(w.room_index, w.room_sizes), (w.floor_index, w.floor_sizes)],
-            )
+            lvl = w.hierarchy.level_of(self.mask(name))
         if kind != "cell":
             self._levels[name] = lvl
         return lvl

@@ -19,7 +19,7 @@ import numpy as np
 from apmdp import limits
 from apmdp.env import dynamics
 from apmdp.env.actions import DELTAS, action_id
-from apmdp.env.hierarchy import BlockGraph, block_graph, partition
+from apmdp.env.hierarchy import BlockGraph, Hierarchy, partition
 from apmdp.env.labels import Labelling, PropositionSet
 from apmdp.env.places import Place, validate_place_name
 from apmdp.errors import (
@@ -247,7 +247,7 @@ class World:
 
         self._succ: np.ndarray | None = None
         self._csr: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self._graphs: dict[int, BlockGraph] = {}
+        self._hierarchy: Hierarchy | None = None
         self._mdp: dict[float, MDP] = {}
         self._reach: np.ndarray | None = None
         if check_reachable:
@@ -583,19 +583,30 @@ class World:
 
     # ----------------------------------------------------------------- hierarchy
 
+    @property
+    def hierarchy(self) -> Hierarchy:
+        """The chain of partitions (rooms, floors), their block graphs and the level rule.
+
+        Built on first use and kept; :meth:`room_graph`, :meth:`floor_graph` and
+        :meth:`level` are views of it.
+        """
+        if self._hierarchy is None:
+            self._hierarchy = Hierarchy(
+                self.successor_table,
+                [
+                    (self._rooms, self._room_index, self._room_sizes),
+                    (self._floors, self._floor_index, self._floor_sizes),
+                ],
+            )
+        return self._hierarchy
+
     def room_graph(self) -> BlockGraph:
         """Adjacency of rooms (horizontal neighbours and vertical openings), cached."""
-        if 1 not in self._graphs:
-            self._graphs[1] = block_graph(1, self._rooms, self._room_index, self.successor_table())
-        return self._graphs[1]
+        return self.hierarchy.graph(1)
 
     def floor_graph(self) -> BlockGraph:
         """Adjacency of floors (connected by some move), cached."""
-        if 2 not in self._graphs:
-            self._graphs[2] = block_graph(
-                2, self._floors, self._floor_index, self.successor_table()
-            )
-        return self._graphs[2]
+        return self.hierarchy.graph(2)
 
     # ----------------------------------------------------------------- propositions
 
