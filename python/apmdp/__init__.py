@@ -10,6 +10,8 @@ from apmdp._core import __version__
 from apmdp.env.world import World
 from apmdp.mdp import MDP
 from apmdp.plan import PlanResult, PlanStatus
+from apmdp.plan.task import Task
+from apmdp.plan.task import build_task as task
 from apmdp.product import Product, build_product
 from apmdp.solve import Objective, Plan, SolveResult, SolveStatus, extract_plan, solve
 
@@ -22,6 +24,7 @@ __all__ = [
     "Product",
     "SolveResult",
     "SolveStatus",
+    "Task",
     "World",
     "__version__",
     "build_product",
@@ -30,5 +33,6 @@ __all__ = [
     "ltl",
     "plan",
     "solve",
+    "task",
     "worlds",
 ]

@@ -22,16 +22,19 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from apmdp._messages import one_line, quote
 from apmdp.errors import (
     ApmdpError,
-    AutomatonTooLargeError,
     CoverageError,
     InvalidArgumentError,
     TranslationError,
 )
+
+if TYPE_CHECKING:
+    from apmdp.ltl import Formula
+    from apmdp.plan import PlanResult
 
 __all__ = [
     "SCHEMA",
@@ -141,7 +144,7 @@ class TaskSource:
 
     Attributes:
         command: The English command, or None for ``--ltl``.
-        formula: The formula in Spot syntax.
+        formula: The formula (parsed once; ``str`` prints it in Spot syntax).
         lifted_sentence: The lifted command (placeholders ``#k``), or None.
         lifted_formula: The model's lifted output, or None.
         referents: ``referents[k]`` is the proposition of placeholder ``#k``.
@@ -156,7 +159,7 @@ class TaskSource:
     """
 
     command: str | None
-    formula: str
+    formula: Formula
     lifted_sentence: str | None = None
     lifted_formula: str | None = None
     referents: tuple[str, ...] = ()
@@ -207,7 +210,7 @@ def refused(exc: CoverageError) -> int:
 def resolve_task(
     command: str | None, ltl_text: str | None, world: Any, model: str | None
 ) -> TaskSource:
-    """Turn the command or ``--ltl`` into a formula over the world's names.
+    """Turn the command or ``--ltl`` into a formula over the world's names (parsed once).
 
     Args:
         command: The English command (translated by the language model), or None.
@@ -230,8 +233,8 @@ def resolve_task(
     if ltl_text is not None:
         from apmdp.lang.sketch import read_back
 
-        text = str(ltl.parse(ltl_text))
-        return TaskSource(None, text, understood_as=read_back(text))
+        formula = ltl.parse(ltl_text)
+        return TaskSource(None, formula, understood_as=read_back(str(formula)))
     from apmdp.lang import load_model
 
     assert command is not None
@@ -247,7 +250,7 @@ def resolve_task(
     seconds = time.perf_counter() - t1
     return TaskSource(
         command,
-        str(t.parse()),
+        t.ltl,
         t.lifted_sentence,
         t.lifted_formula,
         tuple(t.referents),
@@ -315,7 +318,7 @@ def automaton_summary(automaton: Any) -> dict[str, Any]:
 
 def task_automaton(
     world: Any,
-    formula: str,
+    formula: Formula | str,
     *,
     max_states: int | None = None,
     time_limit: float | None = None,
@@ -324,7 +327,7 @@ def task_automaton(
 
     Args:
         world: The world, or None for every set of the formula's propositions.
-        formula: The task (LTL text).
+        formula: The task (a formula, or LTL text).
         max_states: The translation's state budget (default: ``DEFAULT_MAX_STATES``).
         time_limit: Its time budget in seconds (default: ``DEFAULT_TIME_LIMIT``).
 
@@ -333,7 +336,7 @@ def task_automaton(
     """
     from apmdp import ltl
 
-    f = ltl.parse(formula)
+    f = ltl.parse(formula) if isinstance(formula, str) else formula
     letters = None
     if world is not None:
         props = sorted(f.propositions)
@@ -368,6 +371,12 @@ def _seconds(text: str) -> float:
     return value
 
 
+def budget_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The budget options given (``--max-states``, ``--time-limit``) as keyword arguments."""
+    given = {"max_states": args.max_states, "time_limit": args.time_limit}
+    return {k: v for k, v in given.items() if v is not None}
+
+
 def add_budget_arguments(p: argparse.ArgumentParser) -> None:
     """``--max-states`` and ``--time-limit``: the automaton translation's budget."""
     from apmdp.ltl import DEFAULT_MAX_STATES, DEFAULT_TIME_LIMIT
@@ -386,55 +395,34 @@ def add_budget_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _budget_result(
-    formula: str, start: tuple[int, int, int], exc: Exception, seconds: float, args: Any
-) -> Any:
-    """The ``budget`` result of a plan whose automaton passed its budget."""
-    from apmdp.plan.result import PlanResult, PlanStats, PlanStatus
-
-    stats = PlanStats(method=args.method, objective=args.objective, note=str(exc))
-    stats.seconds = {"automaton": seconds, "total": seconds}
-    return PlanResult(PlanStatus.BUDGET, [start], [], [], formula, stats)
-
-
 # -- apmdp plan ------------------------------------------------------------------------------
-def plan_document(
-    source: TaskSource,
-    world: Any,
-    automaton: Any,
-    result: Any,
-    report: Any,
-    *,
-    method: str,
-    objective: str,
-    start: tuple[int, int, int],
-) -> dict[str, Any]:
+def plan_document(source: TaskSource, world: Any, result: PlanResult) -> dict[str, Any]:
     """The ``--json`` document of one ``apmdp plan`` run (schema :data:`SCHEMA`).
+
+    It only renders: the automaton is ``result.task``'s, the check ``result.check`` (run
+    once, by :func:`apmdp.plan`), the method, objective and start the result's.
 
     Args:
         source: The task's source.
         world: The world.
-        automaton: The planning automaton (None when it passed its budget).
         result: The :class:`apmdp.PlanResult`.
-        report: The :class:`apmdp.plan.CheckReport` (None when there is no plan to check).
-        method: The planner.
-        objective: The objective.
-        start: The start cell.
 
     Returns:
         The document (JSON-compatible).
     """
+    automaton = None if result.task is None else result.task.automaton
+    report = result.check
     data = result.to_dict()
     return {
         "schema": SCHEMA,
         "command": source.command,
         "translation": source.translation_dict(),
-        "formula": source.formula,
+        "formula": str(source.formula),
         "understood_as": source.understood_as,
         "world": world_summary(world),
-        "method": method,
-        "objective": objective,
-        "start": list(start),
+        "method": result.stats.method,
+        "objective": result.stats.objective,
+        "start": list(result.cells[0]),
         "automaton": None if automaton is None else automaton_summary(automaton),
         "status": data["status"],
         "length": data["length"],
@@ -549,7 +537,7 @@ def _pictures(args: argparse.Namespace, world: Any, doc: dict[str, Any]) -> list
 def _cmd_plan(args: argparse.Namespace) -> int:
     import json
 
-    from apmdp.plan import check, plan
+    from apmdp.plan import plan
 
     world = resolve_world(args.world)
     start = parse_cell(args.start) or tuple(world.start)
@@ -560,19 +548,16 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     except CoverageError as exc:
         # part of the command cannot be represented: plan nothing rather than a lesser task
         return refused(exc)
-    t0 = time.perf_counter()
-    try:
-        automaton = task_automaton(
-            world, source.formula, max_states=args.max_states, time_limit=args.time_limit
-        )
-    except AutomatonTooLargeError as exc:  # a budget: exit 1 with the document
-        automaton = None
-        result = _budget_result(source.formula, start, exc, time.perf_counter() - t0, args)
-    else:
-        built = time.perf_counter() - t0
-        result = plan(world, automaton, method=args.method, objective=args.objective, start=start)
-        result.stats.add_time("automaton", built)
-        result.stats.add_time("total", built)
+    # one call builds the task (a budget is a result: exit 1 with the document), plans
+    # and checks; what follows only renders
+    result = plan(
+        world,
+        source.formula,
+        method=args.method,
+        objective=args.objective,
+        start=start,
+        **budget_options(args),
+    )
     # the translation's phases first, in the one place both outputs read them from
     phases = source.phase_seconds()
     secs = result.stats.seconds
@@ -581,17 +566,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         **{k: v for k, v in secs.items() if k != "total"},
         "total": secs.get("total", 0.0) + sum(phases.values()),
     }
-    report = check(world, result, source.formula) if result.solved else None
-    doc = plan_document(
-        source,
-        world,
-        automaton,
-        result,
-        report,
-        method=args.method,
-        objective=args.objective,
-        start=start,
-    )
+    doc = plan_document(source, world, result)
     if args.json:
         print(json.dumps(doc, indent=1))
     else:

@@ -132,9 +132,9 @@ def _cmd_automaton(args: argparse.Namespace) -> int:
     budget = {"max_states": args.max_states, "time_limit": args.time_limit}
     try:
         if args.world is not None:
-            aut = task_automaton(resolve_world(args.world), str(formula), **budget)
+            aut = task_automaton(resolve_world(args.world), formula, **budget)
         else:
-            aut = task_automaton(None, str(formula), **budget)
+            aut = task_automaton(None, formula, **budget)
     except AutomatonTooLargeError as exc:  # a budget, not bad input: exit 1
         if args.json:
             doc = {"formula": str(formula), "world": args.world, "status": "budget"}

@@ -43,6 +43,7 @@ if TYPE_CHECKING:
     import torch
 
     from apmdp.lang.model import Seq2Seq
+    from apmdp.ltl import Formula
 
 __all__ = [
     "Example",
@@ -154,7 +155,8 @@ class Translation:
 
     Attributes:
         sentence: the command.
-        formula: the formula as a token string in the corpus' syntax (Spot-compatible).
+        formula: the formula as a token string in the corpus' syntax (Spot-compatible);
+            :attr:`ltl` is it as an :class:`apmdp.ltl.Formula`.
         lifted_sentence: the lifted command (lifted models), else None.
         lifted_formula: the model's lifted output (lifted models), else None.
         referents: ``referents[k]`` is the proposition of placeholder ``#k``.
@@ -178,15 +180,25 @@ class Translation:
     def __str__(self) -> str:
         return self.formula
 
-    def parse(self) -> Any:
-        """The formula parsed by :func:`apmdp.ltl.parse`.
+    @property
+    def ltl(self) -> Formula:
+        """The translation as an :class:`apmdp.ltl.Formula`, to plan or build a task from.
 
-        Returns:
-            An :mod:`apmdp.ltl` formula (prints in Spot syntax with ``str``).
+        Raises:
+            ParseError: the model's output does not parse (possible with unconstrained
+                decoding), or the command was refused (``refusal``; no formula).
         """
         from apmdp import ltl
 
         return ltl.parse(self.formula)
+
+    def parse(self) -> Formula:
+        """The formula parsed by :func:`apmdp.ltl.parse` (the same as :attr:`ltl`).
+
+        Returns:
+            An :mod:`apmdp.ltl` formula (prints in Spot syntax with ``str``).
+        """
+        return self.ltl
 
 
 class Translator:

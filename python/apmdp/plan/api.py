@@ -15,27 +15,20 @@ from apmdp.errors import (
     UnsupportedTaskError,
 )
 from apmdp.limits import format_value
-from apmdp.ltl import DEFAULT_MAX_STATES, DEFAULT_TIME_LIMIT
+from apmdp.ltl import DEFAULT_MAX_STATES, DEFAULT_TIME_LIMIT, Formula
 from apmdp.plan.apmdp import ApmdpPlan, plan_apmdp
-from apmdp.plan.check import check, replay
+from apmdp.plan.check import CheckReport, check, replay
 from apmdp.plan.hierarchy import hierarchy_of
+from apmdp.plan.options import MAX_SLIP, Method, Objective, PlanOptions
 from apmdp.plan.pmdp import plan_pmdp
 from apmdp.plan.result import PlanResult, PlanStats, PlanStatus
-from apmdp.plan.solver import OBJECTIVES, Solver, SolverSettings
-from apmdp.plan.task import TaskData, prepare_task
+from apmdp.plan.solver import Solver, SolverSettings
+from apmdp.plan.task import Task, TaskSpec, build_task
 
-__all__ = ["METHODS", "plan"]
+__all__ = ["MAX_SLIP", "METHODS", "plan"]
 
-#: Planner names accepted by :func:`plan`.
-METHODS = ("apmdp", "pmdp", "apmdp-level0")
-
-_LEVEL_RULES = ("semantic", "syntactic")
-#: Largest slip for which the intended move stays the most likely outcome (north/south
-#: slip to west/east with slip/2 each: 1 - slip > slip / 2).
-MAX_SLIP = 2.0 / 3.0
-_REFINES = ("hop", "corridor")
-#: The largest count option (the core takes 64-bit counts; no plan comes near it).
-_MAX_COUNT = 2**63 - 1
+#: Planner names accepted by :func:`plan` (the values of :class:`~apmdp.plan.options.Method`).
+METHODS = tuple(m.value for m in Method)
 
 
 def _check_world(world: object) -> World:
@@ -57,54 +50,22 @@ def _start_index(world: World, start: Any) -> tuple[int, tuple[int, int, int]]:
     return world.index_of(cell), cell
 
 
-def _is_int(value: object) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
-
-
-def _is_real(value: object) -> bool:
-    return _is_int(value) or isinstance(value, (float, np.floating))
-
-
-def _choice(name: str, value: object, choices: tuple[str, ...]) -> None:
-    if not isinstance(value, str) or value not in choices:
-        raise InvalidArgumentError(
-            f"{name} is {format_value(value)}, expected one of {', '.join(choices)}"
-        )
-
-
-def _validate(
-    method: str, objective: str, level_rule: str, slip: float, max_paths: Any, max_plan_steps: Any
-) -> None:
-    _choice("method", method, METHODS)
-    _choice("objective", objective, OBJECTIVES)
-    _choice("level_rule", level_rule, _LEVEL_RULES)
-    if not (_is_real(slip) and 0.0 <= float(slip) < MAX_SLIP):
-        raise InvalidArgumentError(
-            f"slip is {format_value(slip)}, expected a probability in [0, {MAX_SLIP:.4f}): "
-            "beyond it a slip is likelier than the intended move and the most likely "
-            "execution of a policy is no plan"
-        )
-    for name, value in (("max_paths", max_paths), ("max_plan_steps", max_plan_steps)):
-        if value is not None and (not _is_int(value) or not 1 <= value <= _MAX_COUNT):
-            raise InvalidArgumentError(
-                f"{name} is {format_value(value)}, expected a positive int (at most 2**63 - 1) "
-                "or None"
-            )
-
-
-def _flag(name: str, value: object) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise InvalidArgumentError(f"{name} is {format_value(value)}, expected True or False")
-    return bool(value)
+def _text_of(task: object) -> str:
+    """The task's text for a result whose Task could not be built."""
+    if isinstance(task, Task):
+        return task.text
+    formula = getattr(task, "formula", task)
+    return str(formula) if isinstance(formula, (str, Formula)) else "<automaton>"
 
 
 def plan(
-    world: Any,
-    task: Any,
+    world: World,
+    task: TaskSpec,
     *,
     method: str = "apmdp",
     objective: str = "steps",
     start: Any = None,
+    start_state: int | None = None,
     slip: float | None = None,
     level_rule: str = "semantic",
     landmarks: bool = True,
@@ -119,14 +80,20 @@ def plan(
 
     Args:
         world: an apmdp world (``apmdp.worlds.get("e1")``, ...).
-        task: LTL text, an :class:`apmdp.ltl.Formula` or a planning automaton built over
-            ``world.letters(...)``.
+        task: a :class:`~apmdp.plan.task.Task` built for this world by
+            :func:`apmdp.task`, or what one is built from (once, here): LTL text, an
+            :class:`apmdp.ltl.Formula` or a planning automaton.
         method: ``"apmdp"`` (abstractions), ``"pmdp"`` (the flat product) or
             ``"apmdp-level0"`` (the paper's ablation: AP-MDP's decomposition, every
-            sub-problem at level 0).
+            sub-problem at level 0); see :class:`~apmdp.plan.options.Method`.
         objective: ``"steps"`` (minimum expected number of actions) or ``"paper"`` (the
             reference's discounted reward and value-iteration settings).
         start: the start cell ``(x, y, z)``; default ``world.start``.
+        start_state: the automaton state to start in, the state *after* the start cell
+            has been read (default: the task's initial state followed by the start cell's
+            letter). A plan from ``(start, start_state)`` is a plan for what is left of the
+            task there (the drone re-plans so after a slip); it is checked by replaying it
+            and running the automaton from ``start_state`` to acceptance.
         slip: the slip probability (default: the world's own; 0: deterministic). With
             ``slip > 0`` P-MDP returns a policy over the product and the plan is its most
             likely execution; AP-MDP solves every sub-problem at level 0 on the slippery
@@ -146,14 +113,17 @@ def plan(
             rather than report a wrong ``infeasible``.
         max_plan_steps: step cap of extracted plans; default: 100 with ``"paper"`` (the
             reference's), the number of states otherwise.
-        check_plan: run :func:`apmdp.plan.check` on the plan (default).
+        check_plan: run the independent check on the plan (default); its report is
+            ``result.check``.
         max_states: the automaton translation's state budget (text and Formula tasks).
         time_limit: the automaton translation's time budget in seconds (``None``: none).
-            Past either budget the result has status ``budget`` and its note says which
-            limit and how to raise it. The solves have their own sweep caps.
+            Past either budget the result has status ``budget`` (and no ``task``) and its
+            note says which limit and how to raise it. The solves have their own sweep
+            caps.
 
     Returns:
-        The :class:`PlanResult`.
+        The :class:`PlanResult`; ``result.task`` is the Task planned, ``result.check`` the
+        check's report.
 
     Raises:
         ParseError: the task text does not parse.
@@ -161,32 +131,32 @@ def plan(
         CellError: the start is not a free cell, or not three integers (a float such as
             1.9999 is refused, never rounded).
         InvalidArgumentError: the world is not a :class:`~apmdp.World`, the task is not
-            text, a Formula or an automaton, or an option has a bad value or type (slip
-            not a number in range, a bool for a count, a string for a flag, ...).
+            text, a Formula, an automaton or a Task (or a Task built for a world with
+            other letters), ``start_state`` is not a state of the task, or an option has
+            a bad value or type (slip not a number in range, a bool for a count, a string
+            for a flag, ...).
         PlanCheckError: a plan failed the independent check (a bug in apmdp).
     """
     world = _check_world(world)
-    if slip is None:
-        slip = world.slip
-    _validate(method, objective, level_rule, slip, max_paths, max_plan_steps)
-    _choice("refine", refine, _REFINES)
-    landmarks = _flag("landmarks", landmarks)
-    check_plan = _flag("check_plan", check_plan)
-    slip = float(slip)
-    if max_paths is not None:
-        max_paths = int(max_paths)
-    if max_plan_steps is not None:
-        max_plan_steps = int(max_plan_steps)
-    stats = PlanStats(method=method, objective=objective)
+    options = PlanOptions.of(
+        method=method,
+        objective=objective,
+        slip=world.slip if slip is None else slip,
+        level_rule=level_rule,
+        landmarks=landmarks,
+        refine=refine,
+        max_paths=max_paths,
+        max_plan_steps=max_plan_steps,
+        check_plan=check_plan,
+    )
+    stats = PlanStats(method=options.method.value, objective=options.objective.value)
     t_start = time.perf_counter()
     start_index, start_cell = _start_index(world, start)
     t0 = time.perf_counter()
-    text = str(task) if not hasattr(task, "delta") else str(getattr(task, "formula", "<automaton>"))
+    built: Task | None = None
     try:
-        data = prepare_task(world, task, max_states=max_states, time_limit=time_limit)
-        require = getattr(data.automaton, "require_supported", None)
-        if require is not None:
-            require()
+        built = build_task(world, task, max_states=max_states, time_limit=time_limit)
+        built.automaton.require_supported()
     except (UnsupportedTaskError, AutomatonTooLargeError) as exc:
         stats.add_time("automaton", time.perf_counter() - t0)
         stats.note = str(exc)
@@ -194,74 +164,64 @@ def plan(
         status = (
             PlanStatus.UNSUPPORTED if isinstance(exc, UnsupportedTaskError) else PlanStatus.BUDGET
         )
-        return PlanResult(status, [start_cell], [], [], text, stats)
+        return PlanResult(status, [start_cell], [], [], built, stats, task_text=_text_of(task))
+    planned = built
+    if start_state is not None:
+        planned = built.started_at(built.check_state(start_state))
     stats.add_time("automaton", time.perf_counter() - t0)
-    stats.sizes["automaton_states"] = int(data.delta.shape[0])
-    stats.sizes["letters"] = int(data.delta.shape[1])
-    if max_plan_steps is None and objective == "paper":
-        max_plan_steps = 100
-    settings = SolverSettings(objective=objective, max_plan_steps=max_plan_steps)
-    result = _plan(
-        world,
-        data,
-        start_index,
-        start_cell,
-        settings,
-        stats,
-        method=method,
-        slip=slip,
-        level_rule=level_rule,
-        landmarks=landmarks,
-        refine=refine,
-        max_paths=max_paths,
-    )
+    stats.sizes["automaton_states"] = built.n_states
+    stats.sizes["letters"] = int(built.delta.shape[1])
+    settings = SolverSettings(objective=options.objective, max_plan_steps=options.max_plan_steps)
+    result = _plan(world, planned, start_index, start_cell, settings, stats, options)
+    result.task = built  # the caller's Task, not the started copy planned from start_state
     stats.length = result.length
-    if check_plan and result.status is PlanStatus.SOLVED:
+    if options.check_plan and result.status is PlanStatus.SOLVED:
         t1 = time.perf_counter()
-        _check(world, result, data)
+        result.check = _check(world, result, built, start_state)
         stats.add_time("check", time.perf_counter() - t1)
     stats.seconds["total"] = time.perf_counter() - t_start
     return result
 
 
-def _check(world: Any, result: PlanResult, data: TaskData) -> None:
-    if data.formula is not None:
-        report = check(world, result, data.formula)
+def _check(world: World, result: PlanResult, task: Task, start_state: int | None) -> CheckReport:
+    """The independent check of a solved plan; a failure is a bug and raises.
+
+    With the task's formula and no ``start_state``: the replay and the formula on the
+    trace (:func:`apmdp.plan.check`). Otherwise (an automaton without a formula, or a plan
+    for what is left of the task at ``start_state``): the replay and the automaton run on
+    the trace's letters to its accepting state.
+    """
+    if task.formula is not None and start_state is None:
+        report = check(world, result, task.formula)
         if not report.ok:
             raise PlanCheckError(
-                f"{result.stats.method} plan for {data.text} failed the check: {report.reason}"
+                f"{result.stats.method} plan for {task.text} failed the check: {report.reason}"
             )
-        return
+        return report
     reason = replay(world, result)
     if reason:
         raise PlanCheckError(f"{result.stats.method} plan failed the replay: {reason}")
-    trace = [int(data.letter_of_cell[world.index_of(c)]) for c in result.cells]
-    q = data.q0
-    for letter in trace:
-        q = int(data.delta[q, letter])
-    if q != data.accepting:
+    cells = [world.index_of(c) for c in result.cells]
+    q = task.run(cells) if start_state is None else task.run(cells[1:], int(start_state))
+    if q != task.accepting:
         raise PlanCheckError(
             f"{result.stats.method} plan does not drive the automaton to its accepting state"
         )
+    return CheckReport(True, True, True)
 
 
 def _plan(
-    world: Any,
-    data: TaskData,
+    world: World,
+    data: Task,
     start: int,
     start_cell: tuple[int, int, int],
     settings: SolverSettings,
     stats: PlanStats,
-    *,
-    method: str,
-    slip: float,
-    level_rule: str,
-    landmarks: bool,
-    refine: str,
-    max_paths: int | None,
+    options: PlanOptions,
 ) -> PlanResult:
     from apmdp.env.actions import ACTIONS
 
+    slip = options.slip
     q_init = data.q_after(start)
     if q_init == data.accepting:
         stats.already_satisfied = True
@@ -270,16 +230,16 @@ def _plan(
             [start_cell],
             [],
             [q_init],
-            data.text,
+            data,
             stats,
             policy={} if slip > 0 else None,
-            expected_steps=0.0 if settings.objective == "steps" else None,
+            expected_steps=0.0 if settings.objective == Objective.STEPS else None,
         )
     if q_init == data.rejecting:
         stats.note = (
             "the automaton rejects after reading the start cell: no plan can satisfy the task"
         )
-        return PlanResult(PlanStatus.INFEASIBLE, [start_cell], [], [q_init], data.text, stats)
+        return PlanResult(PlanStatus.INFEASIBLE, [start_cell], [], [q_init], data, stats)
     solver = Solver(settings, stats)
     t0 = time.perf_counter()
     world_mdp = world.to_mdp(slip)
@@ -287,10 +247,10 @@ def _plan(
     found: Any = None
     policy = None
     expected: float | None = None
-    if method == "pmdp":
+    if options.method is Method.PMDP:
         found = plan_pmdp(world_mdp, data, start, solver, stats)
     else:
-        rule = "level0" if method == "apmdp-level0" or slip > 0 else level_rule
+        rule = options.effective_level_rule
         if slip > 0:
             stats.note = "slippery world: every AP-MDP sub-problem solved at level 0"
         found = plan_apmdp(
@@ -301,10 +261,10 @@ def _plan(
             solver,
             stats,
             level_rule=rule,
-            landmarks=landmarks,
-            max_paths=max_paths,
+            landmarks=options.landmarks,
+            max_paths=options.max_paths,
             world_mdp=world_mdp if slip > 0 else None,
-            refine=refine,
+            refine=options.refine,
         )
         if found is None:
             stats.fallbacks.append("no automaton path succeeded: P-MDP on the whole task")
@@ -320,7 +280,7 @@ def _plan(
                 "a plan exists but the solver's budget (sweep cap or plan step cap) "
                 "stopped before one was found"
             )
-        return PlanResult(status, [start_cell], [], [q_init], data.text, stats)
+        return PlanResult(status, [start_cell], [], [q_init], data, stats)
     if isinstance(found, ApmdpPlan):
         policy = found.policy
     elif slip > 0:
@@ -330,7 +290,7 @@ def _plan(
             row = np.full(world_mdp.n_states, -1, dtype=np.int64)
             row[found.product_cell[sel]] = found.policy[sel]
             policy[int(q)] = row.tolist()
-    if settings.objective == "steps":
+    if settings.objective == Objective.STEPS:
         if hasattr(found, "expected"):
             expected = float(found.expected)
         elif slip == 0:
@@ -347,16 +307,14 @@ def _plan(
         cells,
         actions,
         list(found.states),
-        data.text,
+        data,
         stats,
         policy=policy,
         expected_steps=expected,
     )
 
 
-def _failure_status(
-    world_mdp: Any, data: TaskData, start: int, settings: SolverSettings
-) -> PlanStatus:
+def _failure_status(world_mdp: Any, data: Task, start: int, settings: SolverSettings) -> PlanStatus:
     """Infeasible when no plan exists at all; budget when one exists but was missed.
 
     Decided by an exact P-MDP solve (``steps``, plan cap: the product's size) whose

@@ -6,7 +6,11 @@ import json
 import math
 from dataclasses import asdict, dataclass, field
 from enum import StrEnum
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from apmdp.plan.check import CheckReport
+    from apmdp.plan.task import Task
 
 __all__ = ["PathOutcome", "PlanResult", "PlanStats", "PlanStatus"]
 
@@ -120,23 +124,34 @@ class PlanResult:
         actions: the action names, one per move.
         automaton_states: the planning automaton's state after each cell of ``cells``
             (product convention: the state after reading that cell's label).
-        task: the task as LTL text (Spot syntax).
+        task: the :class:`~apmdp.plan.task.Task` planned (its formula, automaton and
+            arrays), ``None`` when it could not be built (the automaton passed its budget).
         stats: measurements (see :class:`PlanStats`).
         policy: for stochastic worlds, the action id per cell index along the automaton
             states of the plan, as ``{automaton_state: [action per cell]}``; ``None`` when
             the world is deterministic.
         expected_steps: for ``objective="steps"``, the expected number of actions of the
             policy from the start (equal to ``length`` in deterministic worlds).
+        check: the :class:`~apmdp.plan.check.CheckReport` of the independent check that
+            :func:`apmdp.plan` ran on the plan (always ``ok``: a failed check raises);
+            ``None`` when there is no plan or ``check_plan=False``.
+        task_text: the task as LTL text (Spot syntax); default: ``task.text``.
     """
 
     status: PlanStatus
     cells: list[Cell]
     actions: list[str]
     automaton_states: list[int]
-    task: str
+    task: Task | None
     stats: PlanStats
     policy: dict[int, list[int]] | None = None
     expected_steps: float | None = None
+    check: CheckReport | None = None
+    task_text: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.task_text and self.task is not None:
+            self.task_text = self.task.text
 
     @property
     def length(self) -> int | None:
@@ -149,11 +164,14 @@ class PlanResult:
         return self.status is PlanStatus.SOLVED
 
     def to_dict(self) -> dict[str, Any]:
-        """The result as plain JSON-compatible data (the policy is left out)."""
+        """The result as plain JSON-compatible data (the policy is left out).
+
+        ``task`` is the task's LTL text (:attr:`task_text`).
+        """
         stats = asdict(self.stats)
         return {
             "status": self.status.value,
-            "task": self.task,
+            "task": self.task_text,
             "length": self.length,
             "cells": [list(c) for c in self.cells],
             "actions": list(self.actions),

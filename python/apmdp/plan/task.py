@@ -1,18 +1,23 @@
-"""Turning a task (LTL text, a Formula or a PlanningAutomaton) into planning data.
+"""A task built once for a world: the formula, its planning automaton and the arrays.
 
-The automaton's alphabet is the world's: the distinct label sets of its cells projected
-onto the task's propositions (``world.letters``). Everything the planners need from it is
-flattened here into :class:`TaskData`: the transition table over letter ids, the letter of
-every cell, and the initial, accepting and rejecting states.
+``apmdp.task(world, spec)`` (:func:`build_task`) turns LTL text, a
+:class:`~apmdp.ltl.Formula` or a :class:`~apmdp.ltl.PlanningAutomaton` into a frozen
+:class:`Task`. The automaton's alphabet is the world's: the distinct label sets of its
+cells projected onto the task's propositions (``world.letters``). Everything the planners
+need is flattened into the Task: the transition table over letter ids, the letter of every
+cell, and the initial, accepting and rejecting states. :func:`apmdp.plan` takes a Task (and
+makes one from text, a Formula or an automaton), so a task planned many times (the drone's
+re-plans, a benchmark's repeats) is parsed and translated once.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, replace
 
 import numpy as np
+import numpy.typing as npt
 
+from apmdp.env.world import World
 from apmdp.errors import InvalidArgumentError
 from apmdp.limits import format_value
 from apmdp.ltl import (
@@ -26,79 +31,200 @@ from apmdp.ltl import (
 from apmdp.ltl.automaton import check_max_states
 from apmdp.ltl.budget import Deadline, running
 
-__all__ = ["TaskData", "prepare_task"]
+__all__ = ["Task", "TaskData", "TaskSpec", "build_task", "prepare_task"]
+
+_Array = npt.NDArray[np.int32]
 
 
-@dataclass(frozen=True)
-class TaskData:
-    """A task ready for planning on one world.
+@dataclass(frozen=True, eq=False)
+class Task:
+    """A task ready for planning on one world (build it with :func:`apmdp.task`).
 
     Attributes:
-        formula: the task's formula (``None`` when given only as an automaton).
-        automaton: the planning automaton over the world's letters.
-        delta: int32[n_states, n_letters], ``q' = delta[q, letter]``.
-        letter_of_cell: int32[n_cells], the letter id of every free cell.
+        formula: the task's formula (``None`` when given as an automaton without one).
+        automaton: the planning automaton (over the world's letters when built from a
+            formula; an automaton given over another alphabet keeps it, and ``delta`` is
+            re-indexed onto the world's letters).
+        world: the world it was built for.
+        propositions: the task's propositions, sorted.
+        letters: the world's letters over ``propositions`` (``delta``'s columns).
+        delta: int32[n_states, n_letters], ``q' = delta[q, letter]`` (read-only).
+        letter_of_cell: int32[n_cells], the letter id of every free cell (read-only).
         q0: the automaton's initial state (before reading any cell).
         accepting: the accepting (absorbing) state.
         rejecting: the rejecting (absorbing) state, or ``None``.
     """
 
     formula: Formula | None
-    automaton: Any
-    delta: np.ndarray
-    letter_of_cell: np.ndarray
+    automaton: PlanningAutomaton
+    world: World
+    propositions: tuple[str, ...]
+    letters: tuple[frozenset[str], ...]
+    delta: _Array
+    letter_of_cell: _Array
     q0: int
     accepting: int
     rejecting: int | None
 
     @property
     def text(self) -> str:
-        """The task as LTL text (Spot syntax)."""
+        """The task as LTL text (Spot syntax), ``<automaton>`` without a formula."""
         if self.formula is not None:
             return str(self.formula)
-        return str(getattr(self.automaton, "formula", "") or "<automaton>")
+        return "<automaton>"
+
+    @property
+    def n_states(self) -> int:
+        """The automaton's number of states."""
+        return int(self.delta.shape[0])
+
+    def __str__(self) -> str:
+        return self.text
+
+    def __repr__(self) -> str:
+        return (
+            f"Task({format_value(self.text)}, world={format_value(self.world.name)}, "
+            f"states={self.n_states}, letters={len(self.letters)})"
+        )
 
     def q_after(self, cell: int, q: int | None = None) -> int:
-        """The state after reading ``cell``'s letter from ``q`` (default: ``q0``)."""
+        """The state after reading ``cell``'s letter (a free-cell index) from ``q``.
+
+        Args:
+            cell: the free-cell index read.
+            q: the state before it (default: ``q0``, so ``q_after(start)`` is the state a
+                plan from ``start`` begins in).
+
+        Returns:
+            The next state.
+        """
         return int(self.delta[self.q0 if q is None else q, self.letter_of_cell[cell]])
 
+    def run(self, cells: list[int], q: int | None = None) -> int:
+        """The state after reading the letters of ``cells`` (free-cell indices) from ``q``.
 
-def prepare_task(
-    world: Any,
-    task: Any,
+        Args:
+            cells: the cells read, in order.
+            q: the state before the first (default: ``q0``).
+
+        Returns:
+            The state after the last (``q`` itself for no cells).
+        """
+        state = self.q0 if q is None else q
+        for c in cells:
+            state = int(self.delta[state, self.letter_of_cell[c]])
+        return state
+
+    def check_state(self, state: object, what: str = "start_state") -> int:
+        """``state`` as an automaton state of this task, or an error naming it.
+
+        Raises:
+            InvalidArgumentError: it is not an int in ``[0, n_states)``.
+        """
+        ok = isinstance(state, (int, np.integer)) and not isinstance(state, (bool, np.bool_))
+        if not ok or not 0 <= state < self.n_states:  # type: ignore[operator]
+            raise InvalidArgumentError(
+                f"{what} is {format_value(state)}, expected an automaton state of the task "
+                f"{format_value(self.text)} (an int in 0..{self.n_states - 1})"
+            )
+        return int(state)  # type: ignore[call-overload]
+
+    def for_world(self, world: World) -> Task:
+        """This task, checked to fit ``world``: its letters must be the world's.
+
+        Args:
+            world: the world to plan in.
+
+        Returns:
+            ``self`` (for its own world, or a world whose cells have the same letters).
+
+        Raises:
+            InvalidArgumentError: the task was built for a world with other letters.
+        """
+        if world is self.world:
+            return self
+        if all(p in world.propositions for p in self.propositions):
+            letters, letter_of_cell = world.letters(self.propositions)
+            same = tuple(letters) == self.letters
+            if same and np.array_equal(letter_of_cell, self.letter_of_cell):
+                return self
+        raise InvalidArgumentError(
+            f"the task {format_value(self.text)} was built for the world "
+            f"{format_value(self.world.name)}, whose cells have other letters than those of "
+            f"{format_value(world.name)}: build it for this world with apmdp.task(world, ...)"
+        )
+
+    def started_at(self, state: int) -> Task:
+        """The task whose plans start in ``state`` after their start cell is read.
+
+        A fresh initial state is added whose every letter leads to ``state``: a plan from
+        any start cell then begins in ``state``, and the rest of the automaton (its states,
+        accepting and rejecting) is unchanged.
+
+        Args:
+            state: a state of this task (see :meth:`check_state`).
+
+        Returns:
+            The task with ``q0`` the added state.
+        """
+        row = np.full((1, self.delta.shape[1]), state, dtype=np.int32)
+        delta = np.vstack([self.delta, row])
+        delta.flags.writeable = False
+        return replace(self, delta=delta, q0=self.n_states)
+
+
+#: The name this type had before it was public.
+TaskData = Task
+
+#: What :func:`build_task` (and :func:`apmdp.plan`) accept as a task.
+TaskSpec = str | Formula | PlanningAutomaton | Task
+
+
+def build_task(
+    world: World,
+    task: TaskSpec,
     *,
     max_states: int = DEFAULT_MAX_STATES,
     time_limit: float | None = DEFAULT_TIME_LIMIT,
-) -> TaskData:
-    """Parse and translate ``task`` over ``world``'s letters.
+) -> Task:
+    """Build a task for ``world`` once, to plan it many times (``apmdp.task``).
 
     An automaton built over another alphabet (for instance every subset of its
-    propositions) is re-indexed onto the world's letters.
+    propositions) is re-indexed onto the world's letters. A :class:`Task` is checked to fit
+    the world and returned as it is.
 
     Args:
         world: the world to plan in.
-        task: LTL text, a :class:`~apmdp.ltl.Formula` or a planning automaton.
+        task: LTL text, a :class:`~apmdp.ltl.Formula`, a planning automaton or a Task.
         max_states: the translation's state budget (see :func:`apmdp.ltl.to_automaton`).
         time_limit: the translation's time budget in seconds (parsing included), or None.
 
     Returns:
-        The :class:`TaskData`.
+        The :class:`Task`.
 
     Raises:
         ParseError: if the text does not parse.
         UnknownPropositionError: if the task names propositions the world lacks.
-        InvalidArgumentError: if ``task`` is none of the accepted kinds, or a budget is
-            malformed.
+        InvalidArgumentError: if ``world`` is not a World, ``task`` is none of the accepted
+            kinds (or a Task for a world with other letters), or a budget is malformed.
         AutomatonTooLargeError: past ``max_states`` or ``time_limit``
             (:class:`~apmdp.errors.AutomatonTimeLimitError`).
     """
+    if not isinstance(world, World):
+        raise InvalidArgumentError(f"world is {format_value(world)}, expected an apmdp World")
+    if isinstance(task, Task):
+        return task.for_world(world)
     check_max_states(max_states)
     deadline = Deadline.after(time_limit)
     with running(deadline):
-        return _prepare_task(world, task, max_states, deadline)
+        return _build(world, task, max_states, deadline)
 
 
-def _prepare_task(world: Any, task: Any, max_states: int, deadline: Deadline | None) -> TaskData:
+#: The name :func:`build_task` had before it was public.
+prepare_task = build_task
+
+
+def _build(world: World, task: object, max_states: int, deadline: Deadline | None) -> Task:
     if isinstance(task, str):
         task = parse(task)
     formula: Formula | None
@@ -120,13 +246,18 @@ def _prepare_task(world: Any, task: Any, max_states: int, deadline: Deadline | N
         delta = np.asarray(automaton.delta)[:, columns]
     else:
         raise InvalidArgumentError(
-            f"a task is LTL text, a Formula or a PlanningAutomaton, got {type(task).__name__} "
-            f"{format_value(task)}"
+            f"a task is LTL text, a Formula, a PlanningAutomaton or a Task, got "
+            f"{type(task).__name__} {format_value(task)}"
         )
-    return TaskData(
+    delta = np.ascontiguousarray(delta, dtype=np.int32)
+    delta.flags.writeable = False
+    return Task(
         formula=formula,
         automaton=automaton,
-        delta=np.ascontiguousarray(delta, dtype=np.int32),
+        world=world,
+        propositions=tuple(props),
+        letters=tuple(frozenset(x) for x in letters),
+        delta=delta,
         letter_of_cell=np.ascontiguousarray(letter_of_cell, dtype=np.int32),
         q0=int(automaton.initial),
         accepting=int(automaton.accepting),
