@@ -7,7 +7,9 @@ paper's "remove contradictions", done exactly).
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Callable, Iterable, Iterator, Sequence, Set
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -18,9 +20,59 @@ from apmdp.errors import CellError, UnknownPropositionError
 if TYPE_CHECKING:
     from apmdp.env.world import World
 
-__all__ = ["Labelling", "PropositionSet", "letters_from_masks"]
+__all__ = ["Labelling", "LetterLayout", "PropositionSet", "letters_from_masks"]
 
+#: Most labellings kept per world (least recently used dropped first) ...
 _LETTER_CACHE = 16
+#: ... and the most bytes of ``letter_of_cell`` arrays they may hold together (at least
+#: two labellings are always kept: a 10^8-cell world's labelling is 400 MB).
+_LETTER_CACHE_BYTES = 1 << 30
+#: Most propositions of the per-room path of :meth:`Labelling.layout` (one 64-bit code).
+_LAYOUT_PROPS = 64
+
+
+@dataclass(frozen=True, eq=False)
+class LetterLayout:
+    """A task's letters over a world, per room plus the cells that differ from their room.
+
+    Every proposition is a union of rooms, floors and cells, so a cell's letter is its
+    room's letter unless the cell is one of the few named by a cell proposition (or a
+    place's cells). This is the labelling without a pass over the cells: the letter of
+    cell ``i`` is ``cell_letters[j]`` when ``cells[j] == i``, else
+    ``room_letter[room_index[i]]``.
+
+    Attributes:
+        letters: the distinct letters, numbered by first occurrence in cell order (as
+            :meth:`World.letters <apmdp.env.world.World.letters>`).
+        room_letter: int32 [len(rooms)] (read-only): the letter of the room's cells other
+            than ``cells``; -1 for a room all of whose cells are in ``cells``.
+        cells: int64 [k] (read-only, sorted): the cells whose letter may differ from their
+            room's.
+        cell_letters: int32 [k] (read-only): their letters.
+    """
+
+    letters: tuple[frozenset[str], ...]
+    room_letter: np.ndarray
+    cells: np.ndarray
+    cell_letters: np.ndarray
+
+    def letter_of(self, cells: np.ndarray, room_index: np.ndarray) -> np.ndarray:
+        """int32 letters of some cells (``room_index``: the world's, or those cells' rooms).
+
+        Args:
+            cells: int free-cell indices.
+            room_index: the world's ``room_index`` (indexed by ``cells``).
+
+        Returns:
+            int32 array shaped like ``cells``.
+        """
+        cells = np.asarray(cells)
+        out = self.room_letter[room_index[cells]]
+        if self.cells.size:
+            pos = np.minimum(np.searchsorted(self.cells, cells), self.cells.size - 1)
+            hit = self.cells[pos] == cells
+            out = np.where(hit, self.cell_letters[pos], out).astype(np.int32)
+        return out
 
 
 class PropositionSet(Set[str]):
@@ -111,7 +163,10 @@ class Labelling:
             k: frozenset(world.index_of(c) for c in p.cells) for k, p in world.places.items()
         }
         self._levels: dict[str, int] = {}
-        self._letters: dict[tuple[str, ...], tuple[list[frozenset[str]], np.ndarray]] = {}
+        self._layouts: OrderedDict[tuple[str, ...], LetterLayout] = OrderedDict()
+        self._letters: OrderedDict[tuple[str, ...], tuple[list[frozenset[str]], np.ndarray]]
+        self._letters = OrderedDict()
+        self._room_first: np.ndarray | None = None
 
     def resolve(self, name: str) -> tuple[str, Any] | None:
         """``("place", Place)``, ``("room", k)``, ``("floor", k)``, ``("cell", i)`` or None."""
@@ -220,14 +275,152 @@ class Labelling:
             self._levels[name] = lvl
         return lvl
 
-    def letters(self, props: Iterable[str]) -> tuple[list[frozenset[str]], np.ndarray]:
-        """Distinct letters over ``props`` and the letter of every cell (cached)."""
+    def _key(self, props: Iterable[str]) -> tuple[str, ...]:
         names = tuple(dict.fromkeys([props] if isinstance(props, str) else props))
         self.check(names)
-        key = tuple(sorted(names))
-        if key not in self._letters:
-            if len(self._letters) >= _LETTER_CACHE:
-                self._letters.pop(next(iter(self._letters)))
-            self._letters[key] = letters_from_masks(key, self.mask, self._w.n_cells)
-        letters, ids = self._letters[key]
+        return tuple(sorted(names))
+
+    def letters(self, props: Iterable[str]) -> tuple[list[frozenset[str]], np.ndarray]:
+        """Distinct letters over ``props`` and the letter of every cell (cached, LRU).
+
+        With at most 64 propositions the cells' letters come from :meth:`layout` (one
+        gather over the cells); beyond, from the masks (:func:`letters_from_masks`).
+        """
+        key = self._key(props)
+        hit = self._letters.get(key)
+        if hit is None:
+            n = self._w.n_cells
+            if len(key) <= _LAYOUT_PROPS:
+                lay = self._layout(key)
+                ids = lay.room_letter[self._w.room_index]
+                ids[lay.cells] = lay.cell_letters
+                ids.setflags(write=False)
+                hit = (list(lay.letters), ids)
+            else:
+                hit = letters_from_masks(key, self.mask, n)
+            self._letters[key] = hit
+            budget = max(1, _LETTER_CACHE_BYTES // max(1, 4 * n))
+            while len(self._letters) > max(2, min(_LETTER_CACHE, budget)):
+                self._letters.popitem(last=False)
+        else:
+            self._letters.move_to_end(key)
+        letters, ids = hit
         return list(letters), ids
+
+    def layout(self, props: Iterable[str]) -> LetterLayout:
+        """The letters over ``props`` per room and exceptional cell (cached, LRU).
+
+        Raises:
+            UnknownPropositionError: a name the world lacks.
+            InvalidArgumentError: more than 64 distinct propositions.
+        """
+        key = self._key(props)
+        if len(key) > _LAYOUT_PROPS:
+            from apmdp.errors import InvalidArgumentError
+
+            raise InvalidArgumentError(
+                f"a letter layout takes at most {_LAYOUT_PROPS} propositions, got {len(key)}"
+            )
+        return self._layout(key)
+
+    def _layout(self, key: tuple[str, ...]) -> LetterLayout:
+        lay = self._layouts.get(key)
+        if lay is not None:
+            self._layouts.move_to_end(key)
+            return lay
+        lay = self._build_layout(key)
+        self._layouts[key] = lay
+        if len(self._layouts) > 4 * _LETTER_CACHE:
+            self._layouts.popitem(last=False)
+        return lay
+
+    def room_first(self) -> np.ndarray:
+        """int64 [len(rooms)]: the first cell (in index order) of every room (cached)."""
+        if self._room_first is None:
+            ri = self._w.room_index
+            starts = np.flatnonzero(ri[1:] != ri[:-1]) + 1
+            starts = np.concatenate([np.zeros(1, dtype=starts.dtype), starts])
+            _, first = np.unique(ri[starts], return_index=True)
+            out = starts[first].astype(np.int64)
+            out.setflags(write=False)
+            self._room_first = out
+        return self._room_first
+
+    def _build_layout(self, key: tuple[str, ...]) -> LetterLayout:
+        """Room codes (one bit per proposition) and the cells named individually."""
+        w = self._w
+        n_rooms = len(w.rooms)
+        room_floor = w.room_floor_index
+        code = np.zeros(n_rooms, dtype=np.uint64)
+        bits_of: dict[int, int] = {}
+        for j, name in enumerate(key):
+            bit = np.uint64(1) << np.uint64(j)
+            kind, v = self._get(name)
+            cells: Iterable[int] = ()
+            if kind == "room":
+                code[v] |= bit
+            elif kind == "floor":
+                code[room_floor == v] |= bit
+            elif kind == "cell":
+                cells = (v,)
+            else:
+                place: Place = v
+                if place.rooms:
+                    code[[self._room_pos[x] for x in place.rooms]] |= bit
+                if place.floors:
+                    on = np.isin(room_floor, [self._floor_pos[x] for x in place.floors])
+                    code[on] |= bit
+                cells = self._place_cells[name]
+            for c in cells:
+                bits_of[c] = bits_of.get(c, 0) | (1 << j)
+        exc = np.array(sorted(bits_of), dtype=np.int64)
+        exc_room = w.room_index[exc].astype(np.int64)
+        exc_code = code[exc_room] | np.array([bits_of[c] for c in exc.tolist()], dtype=np.uint64)
+        # The first ordinary (not exceptional) cell of every room, -1 for none.
+        first = self.room_first().copy()
+        exc_set = set(exc.tolist())
+        for r in np.unique(exc_room[np.isin(exc, first)]).tolist():
+            first[r] = self._first_ordinary(r, exc_set)
+        ordinary = first >= 0
+        # First occurrence of every code: over the rooms' ordinary cells and the exceptions.
+        codes = np.concatenate([code[ordinary], exc_code])
+        where = np.concatenate([first[ordinary], exc])
+        uniq, inverse = np.unique(codes, return_inverse=True)
+        first_of = np.full(uniq.shape[0], np.iinfo(np.int64).max, dtype=np.int64)
+        np.minimum.at(first_of, inverse.reshape(-1), where)
+        order = np.argsort(first_of, kind="stable")
+        rank = np.empty(order.shape[0], dtype=np.int32)
+        rank[order] = np.arange(order.shape[0], dtype=np.int32)
+        letter_of_code = rank[inverse.reshape(-1)]
+        room_letter = np.full(n_rooms, -1, dtype=np.int32)
+        room_letter[np.flatnonzero(ordinary)] = letter_of_code[: int(ordinary.sum())]
+        cell_letters = np.ascontiguousarray(letter_of_code[int(ordinary.sum()) :], dtype=np.int32)
+        letters = tuple(
+            frozenset(p for j, p in enumerate(key) if (int(uniq[k]) >> j) & 1)
+            for k in order.tolist()
+        )
+        for a in (room_letter, exc, cell_letters):
+            a.setflags(write=False)
+        return LetterLayout(letters, room_letter, exc, cell_letters)
+
+    def _first_ordinary(self, room: int, exceptional: set[int]) -> int:
+        """The first cell of ``room`` not in ``exceptional`` (-1 if none), by runs of cells."""
+        ri = self._w.room_index
+        at = int(self.room_first()[room])
+        n = ri.shape[0]
+        while at < n:
+            if int(ri[at]) == room:
+                if at not in exceptional:
+                    return at
+                at += 1
+                continue
+            # Skip to the room's next run: the next cell of this room after ``at``.
+            step = 1 << 12
+            while at < n:
+                hit = np.flatnonzero(ri[at : at + step] == room)
+                if hit.size:
+                    at += int(hit[0])
+                    break
+                at += step
+                step = min(step * 2, 1 << 24)
+        return -1

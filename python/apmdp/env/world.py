@@ -20,7 +20,7 @@ from apmdp import limits
 from apmdp.env import dynamics
 from apmdp.env.actions import DELTAS, action_id
 from apmdp.env.hierarchy import BlockGraph, Hierarchy, partition
-from apmdp.env.labels import Labelling, PropositionSet
+from apmdp.env.labels import Labelling, LetterLayout, PropositionSet
 from apmdp.env.places import Place, validate_place_name
 from apmdp.errors import (
     CellError,
@@ -664,6 +664,27 @@ class World:
             WorldError: ``props`` is neither a name nor an iterable of names.
         """
         return self._labelling.letters(_names(props, "props"))
+
+    def letter_layout(self, props: Iterable[str]) -> LetterLayout:
+        """A task's letters per room and exceptional cell, without a pass over the cells.
+
+        The same labelling as :meth:`letters` (same letters, same numbering): the letter
+        of cell ``i`` is ``layout.room_letter[room_index[i]]`` unless ``i`` is one of
+        ``layout.cells`` (the cells named by cell propositions and places' cells). What
+        the abstract levels need: the letters of every room and floor, in O(rooms).
+
+        Args:
+            props: Proposition names (duplicates ignored), at most 64.
+
+        Returns:
+            The :class:`~apmdp.env.labels.LetterLayout` (cached).
+
+        Raises:
+            UnknownPropositionError: If a name is not a proposition of this world.
+            InvalidArgumentError: More than 64 distinct propositions.
+            WorldError: ``props`` is neither a name nor an iterable of names.
+        """
+        return self._labelling.layout(_names(props, "props"))
 
     # ----------------------------------------------------------------- export, files
 
