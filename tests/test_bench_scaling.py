@@ -68,3 +68,16 @@ def test_a_memory_limit_stops_the_child_not_the_run(tmp_path: Path) -> None:
     assert "killed at the memory limit (60 MB)" in (tmp_path / "capped" / "scaling.md").read_text()
     free = run_scaling([spec], tmp_path / "free", methods=["pmdp"], n_tasks=2, progress=False)
     assert free["table"][0]["solved"] == 2 and free["table"][0]["memory_limit_hit"] is False
+
+
+def test_a_method_over_its_size_limit_is_skipped(tmp_path: Path) -> None:
+    result = run_scaling(
+        ["grid:2x2x2:3"], tmp_path, n_tasks=1, progress=False, max_cells={"pmdp": 10}
+    )
+    apmdp_row, pmdp_row = result["table"]
+    assert apmdp_row["solved"] == 1 and not apmdp_row.get("skipped")
+    assert pmdp_row["solved"] == 0 and pmdp_row["skipped"].startswith("skipped: 90 cells")
+    assert "over its limit of 10" in (tmp_path / "scaling.md").read_text()
+    assert not (tmp_path / "grid_2x2x2_3" / "pmdp").exists()
+    with pytest.raises(InvalidArgumentError, match="max_cells"):
+        run_scaling(["grid:2x2x2:3"], tmp_path, max_cells={"pmdp": 0})

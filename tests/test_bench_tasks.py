@@ -146,3 +146,55 @@ def test_task_sets_round_trip_through_json(e1_tasks) -> None:
     assert back == e1_tasks
     with pytest.raises(InvalidArgumentError, match="malformed task set"):
         taskset_from_json({"tasks": [{"index": 0}]})
+
+
+@pytest.mark.parametrize(
+    "world",
+    [
+        worlds.grid(3, 2, 3, 4),
+        worlds.grid(2, 2, 2, 3, internal_walls=True),
+        worlds.grid(2, 3, 3, 3, connection="stairs", internal_walls=True),
+        worlds.grid(3, 3, 2, 2, connection="open"),
+        worlds.grid(2, 2, 3, 3, start=(3, 3, 1)),
+    ],
+    ids=["shaft", "walls", "stairs", "open", "start"],
+)
+def test_blocks_rule_agrees_with_the_exact_search(world) -> None:
+    from apmdp.bench.feasibility import feasibility
+    from apmdp.bench.tasks import PAPER_TEMPLATES, blocks_feasibility, draw_propositions
+    from apmdp.ltl import parse, prop
+
+    rng = np.random.default_rng(5)
+    decided = set()
+    for _ in range(150):
+        template = parse(PAPER_TEMPLATES[int(rng.integers(len(PAPER_TEMPLATES)))])
+        props = draw_propositions(world, sorted(template.propositions), (0, 1, 2), rng)
+        formula = template.substitute({p.letter: prop(p.name) for p in props})
+        got = blocks_feasibility(world, formula)
+        if got is not None:
+            assert got == feasibility(world, formula).status, str(formula)
+            decided.add(got)
+    assert "feasible" in decided
+
+
+def test_blocks_rule_draws_tasks_without_lengths() -> None:
+    g = worlds.grid(3, 2, 3, 4)
+    tasks = generate_tasks(g, 12, seed=3, feasibility="blocks")
+    assert tasks.feasibility == "blocks" and len(tasks.tasks) == 12
+    assert all(t.optimal_length is None for t in tasks.tasks)
+    exact = generate_tasks(g, 12, seed=3, feasibility="exact")
+    assert [t.formula for t in exact.tasks] == [t.formula for t in tasks.tasks]
+    assert (exact.rejected_satisfied, exact.rejected_infeasible) == (
+        tasks.rejected_satisfied,
+        tasks.rejected_infeasible,
+    )
+    assert generate_tasks(g, 3, seed=3).feasibility == "exact"  # small: "auto" is exact
+    import json
+
+    from apmdp.bench.tasks import taskset_from_json
+
+    assert taskset_from_json(json.loads(json.dumps(tasks.to_json()))) == tasks
+    with pytest.raises(InvalidArgumentError, match="generated grid"):
+        generate_tasks(worlds.get("e1"), 1, feasibility="blocks")
+    with pytest.raises(InvalidArgumentError, match="feasibility is 'fast'"):
+        generate_tasks(g, 1, feasibility="fast")

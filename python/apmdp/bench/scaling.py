@@ -9,6 +9,14 @@ with that one method into ``DIR/<world>/<method>/``. The process' peak resident 
 building the world is reported beside it. Both planners get the same tasks (same seed).
 A child that passes its time or resident-memory limit is killed; the rows it finished
 are kept.
+
+:data:`SIZES` are the documented world sizes, 10^5 to 10^8 cells. On worlds of more than
+:data:`~apmdp.bench.tasks.EXACT_SEARCH_CELLS` cells the tasks are drawn with the
+``"blocks"`` feasibility rule (an exact argument over rooms, no optimal length; see
+:mod:`apmdp.bench.tasks`). A method may be skipped above a size (``max_cells``: P-MDP by
+default above :data:`PMDP_MAX_CELLS`, where its product of the whole world with the
+automaton needs more memory than the machines this was measured on have); the table says
+so.
 """
 
 from __future__ import annotations
@@ -29,7 +37,18 @@ from apmdp.bench.files import output_folder, read_json, write_json_atomic, write
 from apmdp.bench.tasks import LEVELS, generate_tasks, taskset_from_json
 from apmdp.errors import InvalidArgumentError
 
-__all__ = ["run_scaling", "scaling_markdown"]
+__all__ = ["PMDP_MAX_CELLS", "SIZES", "run_scaling", "scaling_markdown"]
+
+#: The documented world sizes: about 10^5, 10^6, 10^7 and 10^8 free cells.
+SIZES: dict[str, str] = {
+    "1e5": "grid:5x5x10:20",
+    "1e6": "grid:10x10x16:25",
+    "1e7": "grid:20x20x10:50",
+    "1e8": "grid:40x50x20:50",
+}
+#: P-MDP is skipped on worlds of more free cells than this unless ``max_cells`` says
+#: otherwise (10^7 cells: about 3 GB for P-MDP; 10^8 cells would need tens of GB).
+PMDP_MAX_CELLS = 30_000_000
 
 
 def _rss_mb() -> float:
@@ -65,7 +84,8 @@ def _child(argv: Sequence[str]) -> int:
     taskset = taskset_from_json(read_json(a.tasks_file, "tasks file"))
     t0 = time.perf_counter()
     world = load_world(a.world)
-    world.to_mdp()  # the level-0 MDP both planners use, built once
+    if a.method == "pmdp":
+        world.to_mdp()  # P-MDP's level-0 MDP, built once (AP-MDP builds what it needs)
     build_s = time.perf_counter() - t0
     info: dict[str, Any] = {
         "world": a.world,
@@ -100,7 +120,7 @@ def _child(argv: Sequence[str]) -> int:
 
 
 def _generate(spec: str, path: Path, cfg: Mapping[str, Any]) -> float:
-    """Generate a world's tasks once (exact feasibility search included); return seconds."""
+    """Generate a world's tasks once (feasibility included); return the seconds."""
     from apmdp.bench.worldspec import load_world
 
     t0 = time.perf_counter()
@@ -112,7 +132,8 @@ def _generate(spec: str, path: Path, cfg: Mapping[str, Any]) -> float:
         templates=str(cfg["templates"]),
         levels=tuple(cfg["levels"]),
     )
-    write_json_atomic(path, taskset.to_json())
+    data = taskset.to_json() | {"cells": int(world.n_cells)}
+    write_json_atomic(path, data)
     return time.perf_counter() - t0
 
 
@@ -209,6 +230,7 @@ def run_scaling(
     memory_limit_mb: int | None = None,
     resume: bool = False,
     progress: bool = True,
+    max_cells: Mapping[str, int | None] | None = None,
 ) -> dict[str, Any]:
     """Measure every method on every world size, each in its own process.
 
@@ -230,6 +252,9 @@ def run_scaling(
             rows it finished are kept.
         resume: continue the runs already in ``out_dir``.
         progress: print a line per finished child on stderr.
+        max_cells: per method, the largest world (free cells) it runs on; larger ones get
+            a "skipped" row. Default ``{"pmdp": PMDP_MAX_CELLS}``; ``None`` for a method:
+            no limit.
 
     Returns:
         ``{"table": [...], "settings": {...}}`` (also in ``scaling.json``).
@@ -245,6 +270,11 @@ def run_scaling(
     for s in specs:
         if not isinstance(s, str) or not (GRID_SPEC.match(s) or Path(s).suffix or s.isalnum()):
             raise InvalidArgumentError(f"bad world spec {s!r}")
+    caps: dict[str, int | None] = {"pmdp": PMDP_MAX_CELLS}
+    caps.update(max_cells or {})
+    for m, cap in caps.items():
+        if cap is not None and (isinstance(cap, bool) or not isinstance(cap, int) or cap < 1):
+            raise InvalidArgumentError(f"max_cells[{m!r}] is {cap!r}, expected a positive int")
     out = output_folder(out_dir)
     cfg = {
         "tasks": n_tasks,
@@ -259,8 +289,17 @@ def run_scaling(
     table = []
     for spec in specs:
         tasks_file = output_folder(out / _slug(spec)) / "tasks.json"
-        gen_seconds = _generate(spec, tasks_file, cfg) if not tasks_file.exists() else None
+        gen_seconds: float | None = None
+        if not tasks_file.exists():
+            gen_seconds = _generate(spec, tasks_file, cfg)
+        tasks_data = read_json(tasks_file, "tasks file")
+        cells, rule = tasks_data.get("cells"), str(tasks_data.get("feasibility", "exact"))
         for method in methods:
+            cap = caps.get(method)
+            if cap is not None and cells is not None and int(cells) > cap:
+                row = _skipped(spec, method, int(cells), cap, gen_seconds)
+                table.append(row | {"feasibility": rule})
+                continue
             child_out = out / _slug(spec) / method
             cmd = [sys.executable, "-m", "apmdp.bench.scaling", "--child"]
             cmd += ["--world", spec, "--method", method, "--out", str(child_out)]
@@ -277,6 +316,7 @@ def run_scaling(
             if why is not None:  # killed: the child could not report its own peak
                 entry["peak_rss_mb"] = max(entry["peak_rss_mb"] or 0.0, seen)
             entry["generation_seconds"] = gen_seconds
+            entry["feasibility"] = rule
             table.append(entry)
             if progress:
                 print(
@@ -301,6 +341,36 @@ def run_scaling(
         title=f"{n_tasks} tasks per world, objective {objective}, seed {seed}",
     )
     return result
+
+
+def _skipped(
+    spec: str, method: str, cells: int, cap: int, gen_seconds: float | None
+) -> dict[str, Any]:
+    """The row of a method not run on a world over its size limit."""
+    return {
+        "world": spec,
+        "method": method,
+        "cells": cells,
+        "tasks_done": 0,
+        "solved": 0,
+        "statuses": [],
+        "median_seconds": None,
+        "max_seconds": None,
+        "total_seconds": 0.0,
+        "median_backups": None,
+        "build_seconds": None,
+        "rss_after_world_mb": None,
+        "peak_rss_mb": None,
+        "wall_seconds": 0.0,
+        "exit": None,
+        "rows": [],
+        "timed_out": False,
+        "memory_limit_hit": False,
+        "error": None,
+        "peak_rss_polled_mb": None,
+        "generation_seconds": gen_seconds,
+        "skipped": f"skipped: {cells:,} cells, over its limit of {cap:,}",
+    }
 
 
 def _public(e: Mapping[str, Any]) -> dict[str, Any]:
@@ -343,12 +413,16 @@ def scaling_markdown(result: Mapping[str, Any]) -> str:
         return f"{v:.{d}f}" if isinstance(v, float) else f"{v:,}" if isinstance(v, int) else str(v)
 
     for e in result["table"]:
-        if e.get("timed_out"):
+        if e.get("skipped"):
+            note = str(e["skipped"])
+        elif e.get("timed_out"):
             note = "timed out"
         elif e.get("memory_limit_hit"):
             note = f"killed at the memory limit ({s.get('memory_limit_mb')} MB)"
         else:
             note = "" if e["exit"] == 0 else f"exit {e['exit']}: {e.get('error') or ''}"
+        if e.get("feasibility") == "blocks":
+            note = "; ".join(x for x in (note, "tasks by the blocks rule") if x)
         lines.append(
             f"| `{e['world']}` | {f(e['cells'])} | {e['method']} | {e['solved']}/{s['tasks']} "
             f"| {f(e['median_seconds'])} | {f(e['max_seconds'])} | {f(e['median_backups'], 0)} "

@@ -93,7 +93,10 @@ def summarize(
         per_method[method] = {
             "status": statuses,
             "quantiles": {k: _quantiles([float(r[k]) for r in solved]) for k in _METRICS},
-            "suboptimal": sum(r["length"] > r["optimal_length"] for r in solved),
+            "suboptimal": sum(
+                r["optimal_length"] is not None and r["length"] > r["optimal_length"]
+                for r in solved
+            ),
             "fallbacks": sum(int(r.get("fallbacks") or 0) > 0 for r in solved),
         }
         medians[method] = {
