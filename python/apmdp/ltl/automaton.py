@@ -25,9 +25,18 @@ from apmdp.errors import (
 from apmdp.ltl.alphabet import Alphabet, normalise_alphabet
 from apmdp.ltl.boolmin import minimal_dnf
 from apmdp.ltl.budget import DEFAULT_TIME_LIMIT, Deadline, active_deadline, running
-from apmdp.ltl.dfa import can_reach, minimise, renumber, row_labels
+from apmdp.ltl.dfa import (
+    can_reach,
+    can_reach_rows,
+    is_small,
+    minimise,
+    minimise_rows,
+    renumber,
+    renumber_rows,
+    row_labels,
+)
 from apmdp.ltl.formula import Formula, describe
-from apmdp.ltl.translate import Monitor, translate
+from apmdp.ltl.translate import Dnf, Monitor, translate
 
 __all__ = [
     "DEFAULT_MAX_STATES",
@@ -69,6 +78,8 @@ def _quotient(delta: npt.NDArray[np.int64], cls: npt.NDArray[np.int64]) -> npt.N
 
 def _minimal_monitor(monitor: Monitor) -> Monitor:
     """Minimise a monitor (states equal when their stay bits agree on every future)."""
+    if is_small(*monitor.delta.shape):
+        return _minimal_monitor_rows(monitor)
     labels = row_labels(monitor.stay)
     cls = minimise(monitor.delta, labels)
     qdelta = _quotient(monitor.delta, cls)
@@ -76,18 +87,45 @@ def _minimal_monitor(monitor: Monitor) -> Monitor:
     qstay = np.zeros((k, monitor.stay.shape[1]), dtype=bool)
     qstay[cls] = monitor.stay
     order, new_id = renumber(qdelta, int(cls[monitor.initial]))
-    residuals = None
-    if monitor.residuals is not None:
-        first: dict[int, Formula] = {}
+    states = None
+    if monitor.states is not None:
+        first: dict[int, Dnf] = {}
         for q, c in enumerate(cls.tolist()):
-            first.setdefault(c, monitor.residuals[q])
-        residuals = tuple(first[int(c)] for c in order)
-    return Monitor(new_id[qdelta[order]], qstay[order], 0, residuals)
+            first.setdefault(c, monitor.states[q])
+        states = tuple(first[int(c)] for c in order)
+    return Monitor(new_id[qdelta[order]], qstay[order], 0, states)
 
 
-def _planning_table(monitor: Monitor) -> tuple[npt.NDArray[np.int64], int, int, int | None]:
+def _quotient_rows(rows: list[list[int]], cls: list[int]) -> tuple[list[list[int]], list[int]]:
+    """The quotient table (rows over classes) and the first state of every class."""
+    rep: dict[int, int] = {}
+    for q, c in enumerate(cls):
+        rep.setdefault(c, q)
+    first = [rep[c] for c in range(len(rep))]
+    return [[cls[x] for x in rows[q]] for q in first], first
+
+
+def _minimal_monitor_rows(monitor: Monitor) -> Monitor:
+    """:func:`_minimal_monitor` with lists (the same result, for small monitors)."""
+    rows, stay = monitor.delta.tolist(), monitor.stay.tolist()
+    cls = minimise_rows(rows, [tuple(s) for s in stay])
+    qrows, first = _quotient_rows(rows, cls)
+    order, new_id = renumber_rows(qrows, cls[monitor.initial])
+    delta = np.array([[new_id[x] for x in qrows[c]] for c in order], dtype=np.int64)
+    stays = np.array([stay[first[c]] for c in order], dtype=bool)
+    res = monitor.states
+    states = None if res is None else tuple(res[first[c]] for c in order)
+    return Monitor(delta.reshape(len(order), -1), stays.reshape(len(order), -1), 0, states)
+
+
+_Table = tuple[npt.NDArray[np.int64], int, int, int | None]
+
+
+def _planning_table(monitor: Monitor) -> _Table:
     """The planning automaton of a minimal monitor: (delta, initial, accepting, rejecting)."""
     m, cols = monitor.delta.shape
+    if is_small(m + 1, cols):
+        return _planning_table_rows(monitor)
     acc = m
     dp = np.where(monitor.stay, acc, monitor.delta)
     dp = np.vstack([dp, np.full((1, cols), acc, dtype=np.int64)])
@@ -103,6 +141,27 @@ def _planning_table(monitor: Monitor) -> tuple[npt.NDArray[np.int64], int, int, 
     assert dead.size <= 1, "minimisation leaves at most one dead state"
     rejecting = int(dead[0]) if dead.size else None
     return delta, 0, accepting, rejecting
+
+
+def _planning_table_rows(monitor: Monitor) -> _Table:
+    """:func:`_planning_table` with lists (the same result, for small monitors)."""
+    m, cols = monitor.delta.shape
+    acc = m
+    rows = [
+        [acc if s else q for q, s in zip(drow, srow, strict=True)]
+        for drow, srow in zip(monitor.delta.tolist(), monitor.stay.tolist(), strict=True)
+    ]
+    rows.append([acc] * cols)
+    cls = minimise_rows(rows, [False] * m + [True])
+    qrows, _ = _quotient_rows(rows, cls)
+    order, new_id = renumber_rows(qrows, cls[monitor.initial], keep=(cls[acc],))
+    table = [[new_id[x] for x in qrows[c]] for c in order]
+    accepting = new_id[cls[acc]]
+    alive = can_reach_rows(table, [q == accepting for q in range(len(order))])
+    dead = [q for q, ok in enumerate(alive) if not ok]
+    assert len(dead) <= 1, "minimisation leaves at most one dead state"
+    delta = np.array(table, dtype=np.int64).reshape(len(order), cols)
+    return delta, 0, accepting, dead[0] if dead else None
 
 
 class PlanningAutomaton:

@@ -20,6 +20,18 @@ from apmdp.ltl.progression import nnf
 __all__ = ["Monitor", "translate"]
 
 
+# A residual in canonical form: a monotone DNF over *atoms* (literals and temporal
+# subformulas of the NNF formula), as a set of terms, each a set of atoms, with no term a
+# superset of another and no term holding a literal and its negation. Atoms are treated
+# as independent variables; the minimisation that follows merges what they do not.
+Term = frozenset[Formula]
+Dnf = frozenset[Term]
+
+_EMPTY_TERM: Term = frozenset()
+D_TRUE: Dnf = frozenset({_EMPTY_TERM})
+D_FALSE: Dnf = frozenset()
+
+
 class Monitor:
     """An exact stutter monitor over letter columns.
 
@@ -27,38 +39,30 @@ class Monitor:
         delta: successor table ``[n_states, n_columns]`` (int64).
         stay: stay bits ``[n_states, n_columns]``: the word ends here and holds this letter.
         initial: the state before any letter.
-        residuals: the residual formula of each state, when known.
+        states: the residual of each state as a canonical DNF, when known.
     """
 
-    __slots__ = ("delta", "initial", "residuals", "stay")
+    __slots__ = ("_residuals", "delta", "initial", "states", "stay")
 
     def __init__(
         self,
         delta: npt.NDArray[np.int64],
         stay: npt.NDArray[np.bool_],
         initial: int,
-        residuals: tuple[Formula, ...] | None = None,
+        states: tuple[Dnf, ...] | None = None,
     ) -> None:
         self.delta = delta
         self.stay = stay
         self.initial = initial
-        self.residuals = residuals
+        self.states = states
+        self._residuals: tuple[Formula, ...] | None = None
 
-    def columns(self, proj_of: npt.NDArray[np.intp]) -> Monitor:
-        """The same monitor with columns re-indexed by ``proj_of`` (letter -> column)."""
-        return Monitor(self.delta[:, proj_of], self.stay[:, proj_of], self.initial, self.residuals)
-
-
-# A residual in canonical form: a monotone DNF over *atoms* (literals and temporal
-# subformulas of the NNF formula), as a set of terms, each a set of atoms, with no term a
-# superset of another and no term holding a literal and its negation. Atoms are treated
-# as independent variables; the minimisation that follows merges what they do not.
-_Term = frozenset[Formula]
-_Dnf = frozenset[_Term]
-
-_EMPTY_TERM: _Term = frozenset()
-D_TRUE: _Dnf = frozenset({_EMPTY_TERM})
-D_FALSE: _Dnf = frozenset()
+    @property
+    def residuals(self) -> tuple[Formula, ...] | None:
+        """The residual formula of each state, when known (built on first use)."""
+        if self._residuals is None and self.states is not None:
+            self._residuals = tuple(dnf_formula(d) for d in self.states)
+        return self._residuals
 
 
 _IMPLIES: dict[tuple[Formula, Formula], bool] = {}
@@ -131,12 +135,12 @@ def _implies(f: Formula, g: Formula) -> bool:
     return fo in ("U", "W") and implies(fa[0], g) and implies(fa[1], g)
 
 
-def _term_implies(s: _Term, t: _Term) -> bool:
+def _term_implies(s: Term, t: Term) -> bool:
     """Conjunction ``s`` implies conjunction ``t`` (each atom of t implied by one of s)."""
     return all(a in s or any(implies(b, a) for b in s) for a in t)
 
 
-def _merge_terms(x: _Term, y: _Term) -> _Term:
+def _merge_terms(x: Term, y: Term) -> Term:
     """The reduced conjunction of two reduced conjunctions.
 
     Only pairs of atoms from different sides are tested (each side is already reduced),
@@ -172,7 +176,7 @@ _IMPLIED_TERMS = 16
 _SUBSET_TERMS = 256
 
 
-def _absorb(terms: set[_Term]) -> _Dnf:
+def _absorb(terms: set[Term]) -> Dnf:
     """Canonical disjunction: drop terms that imply another term (incl. supersets).
 
     Absorption only shrinks the representation (it is not needed for correctness), so
@@ -186,7 +190,7 @@ def _absorb(terms: set[_Term]) -> _Dnf:
         return frozenset(terms)
     tick()
     strong = len(terms) <= _IMPLIED_TERMS
-    kept: list[_Term] = []
+    kept: list[Term] = []
     for t in sorted(terms, key=lambda x: (len(x), sorted(map(order_key, x)))):
         if strong:
             if any(_term_implies(t, k) for k in kept):
@@ -198,11 +202,11 @@ def _absorb(terms: set[_Term]) -> _Dnf:
     return frozenset(kept)
 
 
-def _consistent(term: _Term) -> bool:
+def _consistent(term: Term) -> bool:
     return all(not (a.op == "!" and a.args[0] in term) for a in term)
 
 
-def d_or(a: _Dnf, b: _Dnf) -> _Dnf:
+def d_or(a: Dnf, b: Dnf) -> Dnf:
     """Disjunction of two canonical DNFs."""
     if not a or b == D_TRUE:
         return b
@@ -221,7 +225,7 @@ class _DnfTooLargeError(Exception):
     """A residual's DNF passed :data:`MAX_DNF_TERMS` (re-raised with the formula)."""
 
 
-def d_and(a: _Dnf, b: _Dnf) -> _Dnf:
+def d_and(a: Dnf, b: Dnf) -> Dnf:
     """Conjunction of two canonical DNFs."""
     if not a or not b:
         return D_FALSE
@@ -236,13 +240,13 @@ def d_and(a: _Dnf, b: _Dnf) -> _Dnf:
     return _absorb(out)
 
 
-_DNF_CACHE: dict[Formula, _Dnf] = {}
+_DNF_CACHE: dict[Formula, Dnf] = {}
 #: Boolean structure is expanded into the DNF only while it stays this small; a larger
 #: ``&``/``|`` subformula is kept whole as one atom (sound: atoms are arbitrary formulas).
 _EXPAND_TERMS = 64
 
 
-def to_dnf(f: Formula) -> _Dnf:
+def to_dnf(f: Formula) -> Dnf:
     """The canonical DNF of an NNF formula over its atoms (no progression)."""
     r = _DNF_CACHE.get(f)
     if r is None:
@@ -256,7 +260,7 @@ def to_dnf(f: Formula) -> _Dnf:
     return r
 
 
-def _dnf_one(f: Formula) -> _Dnf:
+def _dnf_one(f: Formula) -> Dnf:
     """DNF of one node whose ``&``/``|`` children are already in the cache."""
     op = f.op
     if op == "true":
@@ -289,7 +293,7 @@ class _NeedError(Exception):
 _Assign = dict[str, bool]
 
 
-def _prog(f: Formula, assign: _Assign, memo: dict[Formula, _Dnf]) -> _Dnf:
+def _prog(f: Formula, assign: _Assign, memo: dict[Formula, Dnf]) -> Dnf:
     """Progression of an NNF formula through a (partial) letter, as a canonical DNF."""
     r = memo.get(f)
     if r is not None:
@@ -368,14 +372,14 @@ def _const(f: Formula, assign: _Assign, memo: dict[Formula, bool]) -> bool:
     return r
 
 
-def _successor(psi: _Dnf, assign: _Assign, memo: dict[Formula, _Dnf]) -> _Dnf:
+def _successor(psi: Dnf, assign: _Assign, memo: dict[Formula, Dnf]) -> Dnf:
     nxt = D_FALSE
     for t in psi:
         # Atoms that progress to themselves (``F b`` while b is false, ``G a`` while a
         # holds) form a subset of the reduced term t, so they need no implication tests:
         # only the atoms that changed are conjoined one by one.
         same: list[Formula] = []
-        changed: list[_Dnf] = []
+        changed: list[Dnf] = []
         for x in t:
             px = _prog(x, assign, memo)
             if not px:
@@ -400,11 +404,11 @@ def _successor(psi: _Dnf, assign: _Assign, memo: dict[Formula, _Dnf]) -> _Dnf:
     return nxt
 
 
-def _stays(psi: _Dnf, assign: _Assign, memo: dict[Formula, bool]) -> bool:
+def _stays(psi: Dnf, assign: _Assign, memo: dict[Formula, bool]) -> bool:
     return any(all(_const(x, assign, memo) for x in t) for t in psi)
 
 
-def dnf_formula(d: _Dnf) -> Formula:
+def dnf_formula(d: Dnf) -> Formula:
     """A canonical DNF back as a formula."""
     from apmdp.ltl.formula import And, Or
 
@@ -451,8 +455,8 @@ def _translate(
     formula: Formula, projections: tuple[frozenset[str], ...], max_states: int
 ) -> Monitor:
     start = to_dnf(nnf(formula))
-    states: list[_Dnf] = [start]
-    index: dict[_Dnf, int] = {start: 0}
+    states: list[Dnf] = [start]
+    index: dict[Dnf, int] = {start: 0}
     n_cols = len(projections)
     rows: list[list[int]] = []
     stays: list[list[bool]] = []
@@ -462,7 +466,7 @@ def _translate(
         psi = states[i]
         row = [0] * n_cols
         srow = [False] * n_cols
-        work: list[tuple[list[int], _Assign, dict[Formula, _Dnf], dict[Formula, bool]]] = [
+        work: list[tuple[list[int], _Assign, dict[Formula, Dnf], dict[Formula, bool]]] = [
             (everything, {}, {}, {})
         ]
         while work:
@@ -498,8 +502,4 @@ def _translate(
         i += 1
     delta = np.asarray(rows, dtype=np.int64).reshape(len(states), n_cols)
     stay_arr = np.asarray(stays, dtype=bool).reshape(len(states), n_cols)
-    residuals = []
-    for d in states:
-        tick()
-        residuals.append(dnf_formula(d))
-    return Monitor(delta, stay_arr, 0, tuple(residuals))
+    return Monitor(delta, stay_arr, 0, tuple(states))

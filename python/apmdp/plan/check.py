@@ -1,8 +1,11 @@
 """The independent check of a plan: replay its moves, evaluate the formula on the trace.
 
-It uses neither automata nor the planners' data: the world's own ``step`` and ``label``
-and the lasso evaluator of :mod:`apmdp.ltl`. The trace is the stutter word
-``L(s0) ... L(sn) L(sn) ...`` (the robot holds its final cell).
+It uses neither automata nor the planners' data (nor their successor table): the moves
+are replayed on the world's room grid by the rule of ``World.step`` (a move out of bounds
+or into a wall stays), all at once; a plan that fails is replayed again move by move with
+``World.step``, which words the reason. The trace's labels are the world's own ``label``,
+and the formula is evaluated by the lasso evaluator of :mod:`apmdp.ltl` on the stutter
+word ``L(s0) ... L(sn) L(sn) ...`` (the robot holds its final cell).
 """
 
 from __future__ import annotations
@@ -12,12 +15,15 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
+from apmdp.env.actions import ACTIONS, DELTAS
 from apmdp.env.world import World
 from apmdp.errors import InvalidArgumentError
 from apmdp.limits import format_value
-from apmdp.ltl import holds, parse
+from apmdp.ltl import parse
 from apmdp.ltl.formula import Formula
+from apmdp.ltl.lasso import holds_columns
 
 __all__ = ["CheckReport", "check", "replay"]
 
@@ -67,6 +73,49 @@ def _cell(c: object) -> tuple[int, int, int] | None:
         isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) for v in values
     )
     return (int(values[0]), int(values[1]), int(values[2])) if ok else None
+
+
+_ACTION_IDS = {name: i for i, name in enumerate(ACTIONS)}
+
+
+def _action_ids(actions: list[Any]) -> list[int] | None:
+    """The actions' ids when every one is a name or an int id, else None."""
+    ids = []
+    for a in actions:
+        i = _ACTION_IDS.get(a) if type(a) is str else a if type(a) is int else None
+        if i is None or not 0 <= i < len(ACTIONS):
+            return None
+        ids.append(i)
+    return ids
+
+
+def _free(world: World, cells: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
+    """Which of the cells ``[k, 3]`` are in bounds and not walls (``World.is_free``)."""
+    inside = np.asarray(((cells >= 1) & (cells <= np.asarray(world.shape))).all(axis=1))
+    free = inside.copy()
+    x, y, z = (cells[inside] - 1).T
+    free[inside] = world.room_grid[z, y, x] != 0
+    return free
+
+
+def _replays(world: World, cells: list[Any], actions: list[Any]) -> bool:
+    """Whether the plan replays, decided on arrays (False also for odd arguments).
+
+    Only plain arguments are decided here: cells as tuples of three ints, actions as
+    names or int ids. Anything else (and every failing plan) goes to :func:`replay`.
+    """
+    ids = _action_ids(actions)
+    if ids is None or not cells or len(cells) != len(ids) + 1:
+        return False
+    for c in cells:
+        if type(c) is not tuple or len(c) != 3 or not all(type(v) is int for v in c):
+            return False
+    at = np.asarray(cells, dtype=np.int64)
+    if not _free(world, at[:1])[0]:
+        return False  # World.step raises on a start that is not a free cell
+    moved = at[:-1] + DELTAS[ids]
+    nxt = np.where(_free(world, moved)[:, None], moved, at[:-1])
+    return bool(np.array_equal(nxt, at[1:]))
 
 
 def replay(world: Any, plan: Any) -> str:
@@ -126,11 +175,16 @@ def check(world: Any, plan: Any, formula: Formula | str) -> CheckReport:
         raise InvalidArgumentError(
             f"formula is {format_value(formula)}, expected an apmdp Formula or LTL text"
         )
-    reason = replay(world, plan)
-    if reason:
-        return CheckReport(False, False, False, reason)
-    cells = [c for c in map(_cell, plan.cells) if c is not None]  # replay checked them
-    labels = [frozenset(world.label(c)) for c in cells]
-    ok = holds(formula, labels, [labels[-1]])
+    cells, actions = _arguments(world, plan)
+    if not _replays(world, cells, actions):
+        reason = replay(world, plan)
+        if reason:
+            return CheckReport(False, False, False, reason)
+        cells = [c for c in map(_cell, cells) if c is not None]  # replay checked them
+    labels = [world.label(c) for c in cells]
+    columns = {
+        p: np.fromiter((p in x for x in labels), bool, len(labels)) for p in formula.propositions
+    }
+    ok = holds_columns(formula, columns, len(labels) - 1)
     reason = "" if ok else f"the formula {formula} does not hold on the plan's trace"
     return CheckReport(ok, True, ok, reason)
