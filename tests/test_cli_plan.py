@@ -207,3 +207,30 @@ def test_unwritable_picture_is_one_line(capsys: pytest.CaptureFixture[str], tmp_
     assert code == 2 and out.startswith("formula     F red_room")  # the plan is kept
     assert err.count("\n") == 1 and f"cannot write {str(target)!r}" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
+def test_the_cli_builds_and_checks_once(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import apmdp.plan.api as api
+    import apmdp.plan.task as task_module
+
+    counts = {"check": 0, "parse": 0, "to_automaton": 0}
+
+    def counting(name: str, real):  # type: ignore[no-untyped-def]
+        def wrapper(*args, **kwargs):  # type: ignore[no-untyped-def]
+            counts[name] += 1
+            return real(*args, **kwargs)
+
+        return wrapper
+
+    monkeypatch.setattr(api, "check", counting("check", api.check))
+    monkeypatch.setattr(task_module, "parse", counting("parse", task_module.parse))
+    monkeypatch.setattr(
+        task_module, "to_automaton", counting("to_automaton", task_module.to_automaton)
+    )
+    code, doc, _ = run_json(capsys, "--ltl", "F (room_5 & F room_9)")
+    assert code == 0 and doc["check"] and doc["length"] == 9
+    # the CLI parsed the text; plan() built the automaton from the Formula and checked once
+    assert counts == {"check": 1, "parse": 0, "to_automaton": 1}
+    assert doc["automaton"]["states"] == 3 and doc["formula"] == "F (room_5 & F room_9)"

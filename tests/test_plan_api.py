@@ -277,3 +277,79 @@ def test_slippery_world_policy(e1, method: str) -> None:
         assert res.expected_steps is not None and res.expected_steps > res.length
     det = apmdp.plan(e1, "F (room_5 & F room_9)", method=method)
     assert det.policy is None and det.expected_steps == det.length
+
+
+# ---------------------------------------------------------------- the Task
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_task_is_built_once_and_reused(e1, method: str) -> None:
+    text = "F (room_5 & F room_9)"
+    task = apmdp.task(e1, text)
+    assert isinstance(task, apmdp.Task) and task.world is e1 and str(task) == text
+    assert task.delta.shape == (task.n_states, len(task.letters))
+    assert not task.delta.flags.writeable
+    runs = [apmdp.plan(e1, task, method=method) for _ in range(2)]
+    runs.append(apmdp.plan(e1, text, method=method))
+    for res in runs:
+        assert (res.cells, res.actions, res.automaton_states) == (
+            runs[0].cells,
+            runs[0].actions,
+            runs[0].automaton_states,
+        )
+        assert res.stats.backups == runs[0].stats.backups and res.length == 9
+        assert res.check is not None and res.check.ok
+        assert res.to_dict()["task"] == text
+    assert runs[0].task is task and runs[1].task is task
+    assert isinstance(runs[2].task, apmdp.Task) and runs[2].task is not task
+    assert apmdp.task(e1, task) is task
+
+
+def test_task_is_refused_by_another_world(e1, tmp_path) -> None:
+    e2 = worlds.get("e2")
+    task = apmdp.task(e1, "F room_5")
+    with pytest.raises(errors.InvalidArgumentError, match=r"built for the world 'e1'.*'e2'"):
+        apmdp.plan(e2, task)
+    with pytest.raises(errors.InvalidArgumentError, match="built for the world 'e1'"):
+        apmdp.task(e2, task)
+    # the same world loaded again has the same letters: the Task fits it
+    e1.save(tmp_path / "e1.json")
+    again = apmdp.World.load(tmp_path / "e1.json")
+    assert again is not e1
+    assert apmdp.plan(again, task).cells == apmdp.plan(e1, task).cells
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_plan_from_start_state_is_a_plan_for_the_residual(e1, method: str) -> None:
+    task = apmdp.task(e1, "F (room_5 & F room_9)")
+    full = apmdp.plan(e1, task, method=method)
+    # the first cell of room 5 on the plan: from there only "F room_9" is left
+    i = next(k for k, c in enumerate(full.cells) if "room_5" in e1.label(c))
+    q = full.automaton_states[i]
+    assert q not in (task.q0, task.accepting)
+    rest = apmdp.plan(e1, task, start=full.cells[i], start_state=q, method=method)
+    residual = apmdp.plan(e1, "F room_9", start=full.cells[i], method=method)
+    assert rest.solved and rest.length == residual.length
+    assert rest.cells == residual.cells and rest.actions == residual.actions
+    assert rest.automaton_states[0] == q and rest.automaton_states[-1] == task.accepting
+    assert rest.task is task and rest.check is not None and rest.check.ok
+    assert rest.stats.sizes["automaton_states"] == task.n_states
+    # the default start state is the initial state after reading the start cell
+    start = e1.index_of(full.cells[0])
+    same = apmdp.plan(e1, task, start_state=task.q_after(start), method=method)
+    assert same.cells == full.cells and same.stats.backups == full.stats.backups
+    # already accepting there, or rejecting
+    done = apmdp.plan(e1, task, start_state=task.accepting, method=method)
+    assert done.solved and done.length == 0
+
+
+def test_start_state_is_validated(e1) -> None:
+    task = apmdp.task(e1, "F (room_5 & F room_9)")
+    for bad in (-1, task.n_states, True, "0", 1.0, [0]):
+        with pytest.raises(errors.InvalidArgumentError, match=r"start_state is .*automaton state"):
+            apmdp.plan(e1, task, start_state=bad)
+
+
+def test_check_plan_false_leaves_no_report(e1) -> None:
+    res = apmdp.plan(e1, "F room_5", check_plan=False)
+    assert res.solved and res.check is None and "check" not in res.stats.seconds

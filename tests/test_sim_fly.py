@@ -159,3 +159,57 @@ def test_cli_fly_paper_commands_in_english(capsys: pytest.CaptureFixture[str]) -
         assert code == 0, out
         assert f"formula   {formula}\n" in out
         assert f"plan of {length} moves" in out and "trajectory checked" in out
+
+
+def test_replans_start_from_the_cell_and_the_automaton_state(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import apmdp.sim.flight as flight_module
+
+    formula = "F (orange_room & F purple_room)"
+    calls: list[tuple[object, tuple[int, int, int], int | None]] = []
+    real_plan = flight_module.plan
+
+    def recording_plan(world, task, **kwargs):  # type: ignore[no-untyped-def]
+        calls.append((task, kwargs["start"], kwargs["start_state"]))
+        return real_plan(world, task, **kwargs)
+
+    monkeypatch.setattr(flight_module, "plan", recording_plan)
+    flights = [fly(DRONE, formula, slip=0.3, seed=s) for s in range(8)]
+    replanned = [f for f in flights if f.replans > 0 and f.outcome == "done"]
+    assert replanned
+    task = apmdp.task(DRONE, formula)
+    n = 0
+    for f in flights:
+        first, rest = calls[n], calls[n + 1 : n + len(f.plans)]
+        n += len(f.plans)
+        assert first == (formula, f.start, None)  # the Task is built by the first plan
+        tasks = {id(t) for t, _, _ in rest}
+        assert len(tasks) <= 1 and all(isinstance(t, apmdp.Task) for t, _, _ in rest)
+        # every re-plan starts where the drone was, in the state the flown cells lead to
+        replan_steps = [k for k, s in enumerate(f.steps) if s.replanned is not None]
+        for (_, cell, state), k in zip(rest, replan_steps, strict=True):
+            flown = f.cells[: k + 2]
+            assert cell == flown[-1]
+            assert state == task.run([DRONE.index_of(c) for c in flown])
+        if f.outcome == "done":
+            assert f.automaton_state == task.accepting
+            trajectory = apmdp.plan.check(DRONE, f, formula)
+            assert trajectory.ok and f.checked
+    assert n == len(calls)
+
+
+def test_fly_takes_a_task_and_tracks_no_formula(monkeypatch: pytest.MonkeyPatch) -> None:
+    import apmdp.ltl as ltl
+
+    def forbidden(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the drone tracks the automaton, not formula progression")
+
+    monkeypatch.setattr(ltl, "progress", forbidden, raising=False)
+    task = apmdp.task(DRONE, "!landmark_2 U blue_room")
+    flight = fly(DRONE, task, slip=0.3, seed=1)
+    assert flight.outcome == "done" and flight.checked and flight.replans > 0
+    assert flight.formula == "!landmark_2 U blue_room"
+    assert flight.to_dict()["automaton_state"] == task.accepting
+    with pytest.raises(InvalidArgumentError, match="built for the world 'drone'"):
+        fly(apmdp.worlds.get("e1"), task)

@@ -16,8 +16,11 @@ from typing import Any
 
 from apmdp.cli_plan import (
     Output,
+    add_command,
+    add_planner_arguments,
     add_task_arguments,
     parse_cell,
+    planner_options,
     refused,
     resolve_task,
     resolve_world,
@@ -46,8 +49,8 @@ def _cmd_fly(args: argparse.Namespace) -> int:
         slip=args.slip,
         seed=args.seed,
         start=start,
-        method=args.method,
         max_steps=args.max_steps,
+        **planner_options(args),
     )
     outputs: list[Output] = []
     title = f"{world.name}: {source.command or source.formula}"
@@ -108,25 +111,20 @@ def _cmd_fly(args: argparse.Namespace) -> int:
 
 
 def register_fly(sub: Subparsers) -> None:
-    """Register ``apmdp fly``.
-
-    Args:
-        sub: The subparsers of the ``apmdp`` parser.
-    """
-    from apmdp.plan import METHODS
-
-    p = sub.add_parser(
+    """Register ``apmdp fly`` on ``sub``, the subparsers of the ``apmdp`` parser."""
+    p = add_command(
+        sub,
         "fly",
-        help="fly a command on the simulated drone (slips, re-planning)",
-        description="Plan, then execute step by step on a simulated drone; after a slip, "
-        "re-plan from where it is. Exit status: 0 done, 1 not done, 2 bad input.",
+        "fly a command on the simulated drone (slips, re-planning)",
+        "Plan, then execute step by step on a simulated drone; after a slip, re-plan from "
+        "where it is. Exit status: 0 done, 1 not done, 2 bad input.",
     )
     add_task_arguments(p, default_world="drone")
+    add_planner_arguments(p)
     p.add_argument(
         "--slip", type=float, default=None, help="slip probability per move (default: the world's)"
     )
     p.add_argument("--seed", type=int, default=None, help="seed of the slips")
-    p.add_argument("--method", choices=list(METHODS), default="apmdp")
     p.add_argument("--max-steps", type=int, default=1000, help="step budget of the flight")
     p.add_argument("--json", action="store_true", help="print the flight as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -39,8 +39,11 @@ if TYPE_CHECKING:
 __all__ = [
     "SCHEMA",
     "TaskSource",
+    "add_command",
+    "add_planner_arguments",
     "format_moves",
     "plan_document",
+    "planner_options",
     "refused",
     "register_plan",
     "resolve_task",
@@ -551,12 +554,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     # one call builds the task (a budget is a result: exit 1 with the document), plans
     # and checks; what follows only renders
     result = plan(
-        world,
-        source.formula,
-        method=args.method,
-        objective=args.objective,
-        start=start,
-        **budget_options(args),
+        world, source.formula, start=start, **planner_options(args), **budget_options(args)
     )
     # the translation's phases first, in the one place both outputs read them from
     phases = source.phase_seconds()
@@ -593,25 +591,40 @@ def add_task_arguments(p: argparse.ArgumentParser, *, default_world: str) -> Non
     p.add_argument("--start", metavar="X,Y,Z", help="start cell (default: the world's)")
 
 
+def add_command(
+    sub: Subparsers, name: str, summary: str, description: str
+) -> argparse.ArgumentParser:
+    """A subcommand's parser: ``summary`` in ``apmdp --help``, ``description`` in its own."""
+    parser: argparse.ArgumentParser = sub.add_parser(name, help=summary, description=description)
+    return parser
+
+
+def add_planner_arguments(p: argparse.ArgumentParser) -> None:
+    """``--method`` and ``--objective``: the choices of :mod:`apmdp.plan.options`."""
+    from apmdp.plan.options import Method, Objective
+
+    p.add_argument("--method", choices=[m.value for m in Method], default=Method.APMDP.value)
+    p.add_argument(
+        "--objective", choices=[o.value for o in Objective], default=Objective.STEPS.value
+    )
+
+
+def planner_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The planner options given (``--method``, ``--objective``) as keyword arguments."""
+    return {"method": args.method, "objective": args.objective}
+
+
 def register_plan(sub: Subparsers) -> None:
-    """Register ``apmdp plan``.
-
-    Args:
-        sub: The subparsers of the ``apmdp`` parser.
-    """
-    from apmdp.plan import METHODS
-    from apmdp.plan.solver import OBJECTIVES
-
-    p = sub.add_parser(
+    """Register ``apmdp plan`` on ``sub``, the subparsers of the ``apmdp`` parser."""
+    p = add_command(
+        sub,
         "plan",
-        help="plan for an English command or an LTL task",
-        description="Translate a command (or take --ltl), build the planning automaton, "
-        "plan, check the plan independently and report. Exit status: 0 solved, 1 no plan, "
-        "2 bad input.",
+        "plan for an English command or an LTL task",
+        "Translate a command (or take --ltl), build the planning automaton, plan, check the "
+        "plan independently and report. Exit status: 0 solved, 1 no plan, 2 bad input.",
     )
     add_task_arguments(p, default_world="e1")
-    p.add_argument("--method", choices=list(METHODS), default="apmdp")
-    p.add_argument("--objective", choices=list(OBJECTIVES), default="steps")
+    add_planner_arguments(p)
     p.add_argument("--json", action="store_true", help=f"print the {SCHEMA} JSON document")
     p.add_argument("--png", type=Path, metavar="FILE", help="draw the world and the plan (3D)")
     p.add_argument("--html", type=Path, metavar="FILE", help="write an interactive 3D view")

@@ -56,7 +56,8 @@ class GridWorldEnv(gymnasium.Env[dict[str, Any], np.int64]):
 
     Args:
         world: A world, or the name of a built-in world / path of a world file.
-        task: The task as LTL text or an :class:`apmdp.ltl.Formula` (default: the red room).
+        task: The task as LTL text, an :class:`apmdp.ltl.Formula` or a
+            :class:`~apmdp.plan.task.Task` for the world (default: the red room).
         command: An English command instead of ``task`` (needs ``apmdp[lang]``).
         slip: Slip probability (default: the world's own).
         start: Start cell (default: the world's); ignored with ``random_start``.
@@ -91,7 +92,7 @@ class GridWorldEnv(gymnasium.Env[dict[str, Any], np.int64]):
         fail_reward: float = -100.0,
         render_mode: str | None = None,
     ) -> None:
-        from apmdp import ltl
+        from apmdp.plan.task import build_task
 
         self.world = _world(world)
         if command is not None and task is not None:
@@ -99,10 +100,9 @@ class GridWorldEnv(gymnasium.Env[dict[str, Any], np.int64]):
         if command is not None:
             from apmdp.lang import translate
 
-            task = translate(command, propositions=sorted(self.world.places)).parse()
+            task = translate(command, propositions=sorted(self.world.places)).ltl
         if task is None:
             task = "F red_room"
-        self.formula = ltl.parse(task) if isinstance(task, str) else task
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InvalidArgumentError(
                 f"render_mode is {render_mode!r}; expected one of {self.metadata['render_modes']}"
@@ -113,19 +113,19 @@ class GridWorldEnv(gymnasium.Env[dict[str, Any], np.int64]):
             raise InvalidArgumentError(f"slip is {slip!r}; expected a probability in [0, 1)")
         self.slip = s
         self.rewards = (float(step_reward), float(goal_reward), float(fail_reward))
-        props = sorted(self.formula.propositions)
-        self.world.check_propositions(props)
-        letters, letter_of_cell = self.world.letters(props)
-        self.automaton = ltl.to_automaton(self.formula, letters)
+        #: The task, built once for the world (:func:`apmdp.task`).
+        self.task = build_task(self.world, task)
+        self.formula = self.task.formula
+        self.automaton = self.task.automaton
         self.automaton.require_supported()
-        self._delta = np.asarray(self.automaton.delta)
-        self._letter = np.asarray(letter_of_cell)
+        self._delta = self.task.delta
+        self._letter = self.task.letter_of_cell
         self._succ = np.asarray(self.world.successor_table())
         self._cells = self.world.free_cells()
         self._terminal = {
-            int(q) for q in (self.automaton.accepting, self.automaton.rejecting) if q is not None
+            int(q) for q in (self.task.accepting, self.task.rejecting) if q is not None
         }
-        q_first = self._delta[self.automaton.initial, self._letter]
+        q_first = self._delta[self.task.q0, self._letter]
         self._startable = np.flatnonzero(
             ~np.isin(q_first, np.array(sorted(self._terminal), dtype=np.int64))
         )
@@ -133,23 +133,23 @@ class GridWorldEnv(gymnasium.Env[dict[str, Any], np.int64]):
         cell = self.world.start if start is None else tuple(int(v) for v in start)
         self._start = self.world.index_of(cell)
         if not self.random_start and int(q_first[self._start]) in self._terminal:
-            done = int(q_first[self._start]) == self.automaton.accepting
+            done = int(q_first[self._start]) == self.task.accepting
             raise InvalidArgumentError(
-                f"the task {self.formula} is already {'done' if done else 'failed'} at the "
+                f"the task {self.task} is already {'done' if done else 'failed'} at the "
                 f"start {tuple(cell)}: an episode would have no step"
             )
         if self.random_start and self._startable.size == 0:
-            raise InvalidArgumentError(f"no cell of the world can start the task {self.formula}")
+            raise InvalidArgumentError(f"no cell of the world can start the task {self.task}")
         nx, ny, nz = self.world.shape
         self.observation_space = spaces.Dict(
             {
                 "cell": spaces.MultiDiscrete([nx, ny, nz], start=[1, 1, 1]),
-                "automaton": spaces.Discrete(self.automaton.n_states),
+                "automaton": spaces.Discrete(self.task.n_states),
             }
         )
         self.action_space = spaces.Discrete(len(ACTIONS))
         self._i = self._start
-        self._q = int(self._delta[self.automaton.initial, self._letter[self._start]])
+        self._q = self.task.q_after(self._start)
         self._trail: list[int] = [self._start]
 
     # -- gymnasium API ---------------------------------------------------------------------
@@ -159,8 +159,8 @@ class GridWorldEnv(gymnasium.Env[dict[str, Any], np.int64]):
     def _info(self) -> dict[str, Any]:
         return {
             "cell": tuple(int(v) for v in self._cells[self._i]),
-            "is_success": self._q == self.automaton.accepting,
-            "failed": self._q == self.automaton.rejecting,
+            "is_success": self._q == self.task.accepting,
+            "failed": self._q == self.task.rejecting,
         }
 
     def reset(
@@ -172,7 +172,7 @@ class GridWorldEnv(gymnasium.Env[dict[str, Any], np.int64]):
             self._i = int(self._startable[self.np_random.integers(self._startable.size)])
         else:
             self._i = self._start
-        self._q = int(self._delta[self.automaton.initial, self._letter[self._i]])
+        self._q = self.task.q_after(self._i)
         self._trail = [self._i]
         return self._obs(), self._info()
 
@@ -190,9 +190,9 @@ class GridWorldEnv(gymnasium.Env[dict[str, Any], np.int64]):
         self._q = int(self._delta[self._q, self._letter[self._i]])
         self._trail.append(self._i)
         step_r, goal_r, fail_r = self.rewards
-        if self._q == self.automaton.accepting:
+        if self._q == self.task.accepting:
             reward, terminated = goal_r, True
-        elif self._q == self.automaton.rejecting:
+        elif self._q == self.task.rejecting:
             reward, terminated = fail_r, True
         else:
             reward, terminated = step_r, False
@@ -206,7 +206,7 @@ class GridWorldEnv(gymnasium.Env[dict[str, Any], np.int64]):
             from apmdp.viz.png import figure_bytes, plan_figure
 
             cells = [(int(c[0]), int(c[1]), int(c[2])) for c in self._cells[self._trail]]
-            fig = plan_figure(self.world, cells, title=str(self.formula), size=(6, 5))
+            fig = plan_figure(self.world, cells, title=self.task.text, size=(6, 5))
             from io import BytesIO
 
             from PIL import Image
@@ -229,7 +229,7 @@ class GridWorldEnv(gymnasium.Env[dict[str, Any], np.int64]):
                 else:
                     row.append(".")
             rows.append("".join(row))
-        head = f"z={z} cell=({x}, {y}, {z}) automaton={self._q} task={self.formula}"
+        head = f"z={z} cell=({x}, {y}, {z}) automaton={self._q} task={self.task}"
         return head + "\n" + "\n".join(rows) + "\n"
 
 

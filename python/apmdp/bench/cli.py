@@ -149,20 +149,18 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def register_bench(sub: Any) -> None:
-    """Register ``apmdp bench``.
+    """Register ``apmdp bench`` on ``sub``, the subparsers of the ``apmdp`` parser."""
+    from apmdp.cli_plan import add_command
+    from apmdp.plan.options import PUBLIC_LEVEL_RULES, Objective
 
-    Args:
-        sub: the subparsers of the ``apmdp`` parser.
-    """
-    p = sub.add_parser(
+    p = add_command(
+        sub,
         "bench",
-        help="benchmarks: the paper's random tasks, the reference replay, big worlds",
-        description=(
-            "Run AP-MDP, AP-MDP level 0 and P-MDP on the same random tasks (the paper's "
-            "protocol) and write tasks.csv, summary.json, summary.md and figures; or replay "
-            "the reference's results file (--reference); or measure time and memory "
-            "against world size (--scaling)."
-        ),
+        "benchmarks: the paper's random tasks, the reference replay, big worlds",
+        "Run AP-MDP, AP-MDP level 0 and P-MDP on the same random tasks (the paper's "
+        "protocol) and write tasks.csv, summary.json, summary.md and figures; or replay "
+        "the reference's results file (--reference); or measure time and memory against "
+        "world size (--scaling).",
     )
     p.add_argument(
         "--world",
@@ -172,7 +170,9 @@ def register_bench(sub: Any) -> None:
     p.add_argument("--tasks", type=_positive, default=100, help="number of tasks (default 100)")
     p.add_argument("--seed", type=int, default=0, help="task seed (default 0)")
     p.add_argument(
-        "--objective", choices=["steps", "paper"], help="default steps (paper for --reference)"
+        "--objective",
+        choices=[o.value for o in Objective],
+        help="default steps (paper for --reference)",
     )
     p.add_argument("--methods", help="comma-separated (default apmdp,apmdp-level0,pmdp)")
     p.add_argument(
@@ -192,7 +192,9 @@ def register_bench(sub: Any) -> None:
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.add_argument("--level-rule", choices=["semantic", "syntactic"], help="AP-MDP level rule")
+    p.add_argument(
+        "--level-rule", choices=[r.value for r in PUBLIC_LEVEL_RULES], help="AP-MDP level rule"
+    )
     p.add_argument("--no-landmarks", action="store_true", help="no landmark abstraction")
     p.add_argument("--max-paths", type=_positive, help="AP-MDP's automaton path bound")
     p.add_argument("--reference", type=Path, help="replay the reference's results CSV")

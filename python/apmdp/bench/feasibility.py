@@ -42,9 +42,9 @@ def feasibility(world: Any, task: Any, *, start: int | None = None) -> Feasibili
         The :class:`Feasibility`; its length is the optimum every planner must meet or
         exceed.
     """
-    from apmdp.plan.task import prepare_task
+    from apmdp.plan.task import build_task
 
-    data = prepare_task(world, task)
+    data = build_task(world, task)
     succ = np.asarray(world.successor_table())
     letter = np.asarray(data.letter_of_cell, dtype=np.int64)
     delta = np.asarray(data.delta, dtype=np.int64)

@@ -1,12 +1,14 @@
 """Flying a task: plan, execute step by step, re-plan from where the drone is after a slip.
 
-The task's obligation is tracked by formula progression: at cell ``c`` with residual
-``psi`` (what must hold from ``c`` on), a move to ``c'`` leaves ``progress(psi, L(c))``.
-A plan is made for the residual from the current cell (with the nominal, slip-free model);
-when a move slips, the drone is somewhere the plan did not foresee and a new plan is made
-from there for the residual. A slip can also make the task impossible (flying into a cell
-the task forbids); the flight then ends as ``violated``. Every flight that ends ``done`` is
-re-checked as a whole with :func:`apmdp.plan.check` against the original formula.
+The task is built once (:func:`apmdp.task`) and its obligation is tracked on its planning
+automaton: at cell ``c`` in automaton state ``q`` (the state after ``c`` was read), a move
+to ``c'`` leaves ``q' = delta[q, letter(c')]``. A plan is made from ``(c, q)`` with the
+nominal, slip-free model (``plan(world, task, start=c, start_state=q)``: a plan for what is
+left of the task); when a move slips, the drone is somewhere the plan did not foresee and a
+new plan is made from its ``(cell, state)``. A slip can also make the task impossible
+(flying into a cell the task forbids: the automaton's rejecting state); the flight then
+ends as ``violated``. Every flight that ends ``done`` is re-checked as a whole with
+:func:`apmdp.plan.check` against the original formula.
 """
 
 from __future__ import annotations
@@ -17,7 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from apmdp.errors import InvalidArgumentError
+from apmdp.env.world import World
+from apmdp.errors import InvalidArgumentError, PlanCheckError, UnsupportedTaskError
+from apmdp.plan import PlanResult, check, plan
+from apmdp.plan.check import replay
+from apmdp.plan.task import Task, TaskSpec
 from apmdp.sim.drone import Move, SimulatedDrone
 
 __all__ = ["Flight", "FlightStep", "fly"]
@@ -54,7 +60,8 @@ class Flight:
             impossible), ``no_plan`` (the planner found none, e.g. an infeasible task) or
             ``max_steps`` (the step budget ran out).
         reason: A readable explanation of the outcome.
-        residual: The obligation left at the end (``true`` when done).
+        automaton_state: The task automaton's state at the end (its accepting state when
+            done; ``None`` when no automaton was built).
         checked: Whether the flown trajectory passed the independent check.
     """
 
@@ -64,7 +71,7 @@ class Flight:
     plans: list[int] = field(default_factory=list)
     outcome: str = "no_plan"
     reason: str = ""
-    residual: str = ""
+    automaton_state: int | None = None
     checked: bool = False
 
     @property
@@ -95,6 +102,7 @@ class Flight:
             "outcome": self.outcome,
             "reason": self.reason,
             "checked": self.checked,
+            "automaton_state": self.automaton_state,
             "slips": self.slips,
             "replans": self.replans,
             "plans": list(self.plans),
@@ -114,8 +122,8 @@ class Flight:
 
 
 def fly(
-    world: Any,
-    task: Any,
+    world: World,
+    task: TaskSpec,
     *,
     slip: float | None = None,
     seed: int | np.random.Generator | None = None,
@@ -128,7 +136,7 @@ def fly(
 
     Args:
         world: The arena.
-        task: LTL text or a formula.
+        task: LTL text, a formula or a :class:`~apmdp.plan.task.Task` for the world.
         slip: Probability that a move slips (see :mod:`apmdp.sim.drone`); default: the
             world's own.
         seed: Seed of the slips: ``int``, ``numpy.random.Generator`` or ``None``.
@@ -147,24 +155,32 @@ def fly(
         InvalidArgumentError: A bad slip, seed, method, objective or budget.
         PlanCheckError: A flight that reached ``done`` failed the independent check (a bug).
     """
-    from apmdp.errors import PlanCheckError, UnsupportedTaskError
-    from apmdp.ltl import FALSE, TRUE, Formula, holds, nnf, parse, progress
-    from apmdp.plan import check, plan
-
     if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
         raise InvalidArgumentError(f"max_steps is {max_steps!r}; expected a positive int")
-    formula: Formula = parse(task) if isinstance(task, str) else task
     drone = SimulatedDrone(world, slip=world.slip if slip is None else slip, seed=seed, start=start)
-    flight = Flight(str(formula), drone.cell)
-    residual = nnf(formula)
 
-    def make_plan(cell: Cell, obligation: Formula) -> Any:
-        result = plan(world, obligation, start=cell, method=method, objective=objective, slip=0.0)
+    def make_plan(spec: TaskSpec, cell: Cell, state: int | None) -> PlanResult:
+        result = plan(
+            world,
+            spec,
+            start=cell,
+            start_state=state,
+            method=method,
+            objective=objective,
+            slip=0.0,
+        )
         if result.status == "unsupported":
             raise UnsupportedTaskError(result.stats.note)
         return result
 
-    current = make_plan(drone.cell, residual)
+    # the first plan builds the Task (text and formulas are parsed and translated once)
+    current = make_plan(task, drone.cell, None)
+    flight = Flight(current.task_text, drone.cell)
+    built = current.task
+    if built is None:  # the automaton passed its budget
+        flight.reason = f"{current.status}: {current.stats.note or 'no plan'}"
+        return flight
+    q = built.q_after(world.index_of(drone.cell))
     outcome = ""
     while not outcome:
         if not current.solved:
@@ -180,12 +196,10 @@ def fly(
             if len(flight.steps) >= max_steps:
                 outcome, flight.reason = "max_steps", f"the step budget ({max_steps}) ran out"
                 break
-            here = drone.cell
             move = drone.move(action)
-            residual = progress(residual, world.label(here))
-            # in the new cell already, whatever comes next: the task is lost
-            if residual == FALSE or progress(residual, world.label(move.after)) == FALSE:
-                residual = FALSE
+            q = built.q_after(world.index_of(move.after), q)
+            # in the automaton's rejecting state, whatever comes next: the task is lost
+            if q == built.rejecting:
                 flight.steps.append(FlightStep(move))
                 what = "slipped" if move.slipped else "moved"
                 outcome = "violated"
@@ -195,7 +209,7 @@ def fly(
                 )
                 break
             if move.after != tuple(current.cells[i + 1]):
-                current = make_plan(drone.cell, residual)
+                current = make_plan(built, drone.cell, q)
                 flight.steps.append(
                     FlightStep(move, len(current.actions) if current.solved else None)
                 )
@@ -205,13 +219,27 @@ def fly(
         if not outcome and not replanned:
             outcome, flight.reason = "done", "the plan was flown to its end"
     flight.outcome = outcome
-    flight.residual = str(residual) if residual != TRUE else "true"
+    flight.automaton_state = q
     if flight.outcome == "done":
-        cells = flight.cells
-        trajectory = SimpleNamespace(cells=cells, actions=flight.actions)
-        report = check(world, trajectory, formula)
-        if not report.ok:
-            raise PlanCheckError(f"the flight of {formula} failed the check: {report.reason}")
-        labels = [world.label(c) for c in cells]
-        flight.checked = bool(holds(formula, labels, [labels[-1]]))
+        flight.checked = _check_flight(world, built, flight)
     return flight
+
+
+def _check_flight(world: World, task: Task, flight: Flight) -> bool:
+    """The independent check of a ``done`` flight as a whole; a failure is a bug and raises.
+
+    With a formula: :func:`apmdp.plan.check` (replay, formula on the trace); for an
+    automaton without one: the replay and the automaton run to its accepting state.
+    """
+    trajectory = SimpleNamespace(cells=flight.cells, actions=flight.actions)
+    if task.formula is not None:
+        report = check(world, trajectory, task.formula)
+        reason = report.reason
+    else:
+        reason = replay(world, trajectory)
+        accepted = task.run([world.index_of(c) for c in flight.cells]) == task.accepting
+        if not reason and not accepted:
+            reason = "the trajectory does not drive the automaton to its accepting state"
+    if reason:
+        raise PlanCheckError(f"the flight of {task.text} failed the check: {reason}")
+    return True
