@@ -12,11 +12,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from apmdp import worlds
+from apmdp import World, worlds
 from apmdp.plan import plan
-from apmdp.plan.cells import CellSet
-from apmdp.plan.hierarchy import Hierarchy, hierarchy_of
-from apmdp.plan.levels import LevelSolver
+from apmdp.plan.context import PlanningContext, context_of
+from apmdp.plan.guards import Guard, LetterGuard, MaskGuard
 from apmdp.plan.result import PlanStats
 from apmdp.plan.solver import Solver, SolverSettings
 from apmdp.plan.task import prepare_task
@@ -27,7 +26,7 @@ def test_solver_matches_solve(objective: str) -> None:
     from apmdp.solve import solve
 
     rng = np.random.default_rng(5)
-    h = hierarchy_of(worlds.get("e2"))
+    h = context_of(worlds.get("e2"))
     mdp = h.cell_mdp()
     for _ in range(20):
         target = rng.random(h.n_cells) < 0.01
@@ -65,9 +64,9 @@ def test_solver_matches_solve(objective: str) -> None:
 
 def test_local_room_indexes_only_its_cells() -> None:
     w = worlds.get("e2")
-    h = hierarchy_of(w)
-    rooms = h.block_of_cell(1)
-    for room in range(h.n_blocks(1)):
+    h = context_of(w)
+    rooms = h.hierarchy.block_of_cell(1)
+    for room in range(h.hierarchy.n_blocks(1)):
         local = h.local_room(room)
         inside = np.flatnonzero(rooms == room)
         assert np.array_equal(local.inside, inside)
@@ -85,29 +84,27 @@ def test_local_room_indexes_only_its_cells() -> None:
 
 def test_room_cache_is_bounded() -> None:
     w = worlds.get("e2")
-    big = hierarchy_of(w)
-    h = Hierarchy(big.succ, [np.asarray(w.room_index), np.asarray(w.floor_index)])
-    h.max_local_states = 400
-    for room in range(h.n_blocks(1)):
+    big = context_of(w)
+    h = PlanningContext(w, max_local_states=400)
+    n_rooms = h.hierarchy.n_blocks(1)
+    for room in range(n_rooms):
         h.local_room(room)
-        assert sum(b.n_states for b in h._local.values()) <= max(400, h.local_room(room).n_states)
-    assert 1 <= h.cached_rooms < h.n_blocks(1)
+        assert h.cached_local_states <= max(400, h.local_room(room).n_states)
+    assert 1 <= h.cached_rooms < n_rooms
     # An evicted room is rebuilt identically.
     again = h.local_room(0)
     assert np.array_equal(again.table, big.local_room(0).table)
 
 
-def _sets(w: object, formula: str) -> tuple[LevelSolver, list[tuple[CellSet, np.ndarray]]]:
+def _sets(w: World, formula: str) -> list[tuple[Guard, np.ndarray]]:
     task = prepare_task(w, formula)
-    h = hierarchy_of(w)
-    stats = PlanStats(method="apmdp", objective="steps")
-    levels = LevelSolver(h, Solver(SolverSettings(), stats), stats)
+    ctx = context_of(w)
     out = []
     n_letters = task.delta.shape[1]
     for bits in range(1, 1 << n_letters):
         letters = np.array([(bits >> i) & 1 == 1 for i in range(n_letters)])
-        out.append((levels.guard(letters, task.letter_of_cell), letters[task.letter_of_cell]))
-    return levels, out
+        out.append((ctx.guard(letters, task.letter_of_cell), letters[task.letter_of_cell]))
+    return out
 
 
 @pytest.mark.parametrize(
@@ -115,41 +112,41 @@ def _sets(w: object, formula: str) -> tuple[LevelSolver, list[tuple[CellSet, np.
 )
 def test_guards_per_block_agree_with_masks(formula: str) -> None:
     w = worlds.get("e2")
-    h = hierarchy_of(w)
-    levels, sets = _sets(w, formula)
+    h = w.hierarchy
+    sets = _sets(w, formula)
     rng = np.random.default_rng(3)
     cells = rng.integers(h.n_cells, size=50)
     for cs, mask in sets:
-        assert cs.is_guard
-        plain = CellSet(mask)
+        assert isinstance(cs, LetterGuard) and cs.unrestricted
+        plain = MaskGuard(h, mask)
         assert np.array_equal(cs.mask, mask)
         assert cs.nonempty() == bool(mask.any())
         assert np.array_equal(cs.at(cells), mask[cells])
         assert [cs.has(int(c)) for c in cells[:10]] == mask[cells[:10]].tolist()
         for level in range(h.top + 1):
-            assert cs.determines(h, level) == plain.determines(h, level)
-            assert np.array_equal(cs.blocks(h, level), plain.blocks(h, level))
-            assert np.array_equal(cs.any_blocks(h, level), plain.any_blocks(h, level))
-        assert levels.determined_level(cs) == levels.determined_level(plain)
+            assert cs.determines(level) == plain.determines(level)
+            if level:
+                assert np.array_equal(cs.blocks(level), plain.blocks(level))
+                assert np.array_equal(cs.any_blocks(level), plain.any_blocks(level))
+        assert h.highest(cs.determines) == h.highest(plain.determines) == h.level_of(mask)
         # Restricted to one floor's cells, answered from the rooms' letters.
         floor = int(rng.integers(h.n_blocks(2)))
         only = np.arange(h.n_blocks(2)) == floor
-        assert cs.letters is not None
-        r = cs.restricted(2, only, cs.letters, h.children_masks(2, floor, floor)[0])
+        r = cs.restricted(2, only, cs.letters, context_of(w).children_masks(2, floor, floor)[0])
         rmask = mask & only[h.block_of_cell(2)]
-        plain_r = CellSet(rmask)
+        plain_r = MaskGuard(h, rmask)
         assert np.array_equal(r.mask, rmask)
         for level in (1, 2):
-            assert r.determines(h, level) == plain_r.determines(h, level)
-            assert np.array_equal(r.any_blocks(h, level), plain_r.any_blocks(h, level))
-            if r.determines(h, level):
-                assert np.array_equal(r.blocks(h, level), plain_r.blocks(h, level))
+            assert r.determines(level) == plain_r.determines(level)
+            assert np.array_equal(r.any_blocks(level), plain_r.any_blocks(level))
+            if r.determines(level):
+                assert np.array_equal(r.blocks(level), plain_r.blocks(level))
 
 
 def test_repeated_calls_share_models_and_agree() -> None:
     w = worlds.get("e2")
     first = plan(w, "!room_5 U floor_3", method="apmdp")
-    h = hierarchy_of(w)
+    h = context_of(w)
     mdp, rooms = h.cell_mdp(), h.cached_rooms
     second = plan(w, "!room_5 U floor_3", method="apmdp")
     assert h.cell_mdp() is mdp and h.cached_rooms >= rooms

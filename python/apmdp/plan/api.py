@@ -18,7 +18,6 @@ from apmdp.limits import format_value
 from apmdp.ltl import DEFAULT_MAX_STATES, DEFAULT_TIME_LIMIT, Formula
 from apmdp.plan.apmdp import ApmdpPlan, plan_apmdp
 from apmdp.plan.check import CheckReport, check, replay
-from apmdp.plan.hierarchy import hierarchy_of
 from apmdp.plan.options import MAX_SLIP, Method, Objective, PlanOptions
 from apmdp.plan.pmdp import plan_pmdp
 from apmdp.plan.result import PlanResult, PlanStats, PlanStatus
@@ -255,7 +254,6 @@ def _plan(
             stats.note = "slippery world: every AP-MDP sub-problem solved at level 0"
         found = plan_apmdp(
             world,
-            hierarchy_of(world),
             data,
             start,
             solver,

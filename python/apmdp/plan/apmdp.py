@@ -15,25 +15,26 @@ and the automaton (P-MDP), which is complete; the fallback is recorded in the st
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import pairwise
-from typing import Any
 
 import numpy as np
 
-from apmdp.plan.cells import CellSet
+from apmdp.env.world import World
+from apmdp.mdp import MDP
+from apmdp.plan.context import PlanningContext, context_of
 from apmdp.plan.decompose import simple_paths
-from apmdp.plan.hierarchy import Hierarchy, determined_level
-from apmdp.plan.levels import LevelSolver, Segment
+from apmdp.plan.guards import Guard, MaskGuard
+from apmdp.plan.level0 import SlipperySolver
+from apmdp.plan.levels import LevelSolver
+from apmdp.plan.options import LevelRule, Refine
+from apmdp.plan.refine import refinement
 from apmdp.plan.result import PathOutcome, PlanStats
 from apmdp.plan.solver import Solver
-from apmdp.plan.task import TaskData
+from apmdp.plan.subproblem import Segment
+from apmdp.plan.task import Task
 
-__all__ = ["LEVEL_RULES", "ApmdpPlan", "plan_apmdp"]
-
-#: Accepted values of ``level_rule``.
-LEVEL_RULES = ("semantic", "syntactic", "level0")
+__all__ = ["ApmdpPlan", "plan_apmdp"]
 
 
 @dataclass(frozen=True)
@@ -46,37 +47,27 @@ class ApmdpPlan:
     policy: dict[int, list[int]] | None = None
 
 
-def _syntactic_level(world: Any, hierarchy: Hierarchy, task: TaskData, src: int, dst: int) -> int:
+def _syntactic_level(world: World, top: int, task: Task, src: int, dst: int) -> int:
     """The paper's rule: lowest level among the propositions the two guards mention."""
     automaton = task.automaton
-    props: set[str] = set()
-    guard = automaton.guard(src, dst)
-    props |= set(guard.formula.propositions)
+    props: set[str] = set(automaton.guard(src, dst).formula.propositions)
     loop = automaton.self_loop(src)
     if loop is not None:
         props |= set(loop.formula.propositions)
-    if not props:
-        return hierarchy.top
-    level = hierarchy.top
-    for name in props:
-        mask = np.asarray(world.mask(name), dtype=bool)
-        level = min(level, determined_level(hierarchy, mask))
-    return level
+    return min((world.level(name) for name in props), default=top)
 
 
 def _policy(
-    levels: LevelSolver,
+    levels: SlipperySolver,
     path: list[int],
     seg: Segment,
-    edge_sets: Callable[[int, int], tuple[CellSet, CellSet]],
+    edge_sets: dict[tuple[int, int], tuple[Guard, Guard]],
 ) -> dict[int, list[int]] | None:
     """Per automaton state of the path, the level-0 sub-policy it follows (slip > 0)."""
-    if levels.world_mdp is None:
-        return None
     out: dict[int, list[int]] = {}
     at = 0
     for q, q2 in pairwise(path):
-        goal, stay = edge_sets(q, q2)
+        goal, stay = edge_sets[(q, q2)]
         pol = levels.policy_of(seg.cells[at], goal, stay)
         if pol is None:
             return None
@@ -88,7 +79,7 @@ def _policy(
 
 
 def _completable(
-    hierarchy: Hierarchy, edges: list[tuple[np.ndarray, np.ndarray]]
+    ctx: PlanningContext, edges: list[tuple[np.ndarray, np.ndarray]]
 ) -> list[np.ndarray]:
     """Backward along a path: the cells from which the rest of the path can be completed.
 
@@ -96,9 +87,9 @@ def _completable(
     (graph reachability, no value iteration); ``out[len(edges)]`` is every cell. Edge i's
     goal restricted to ``out[i + 1]`` makes the greedy concatenation complete for the path.
     """
-    succ = hierarchy.succ
-    pred_ptr, pred = hierarchy.predecessors()
-    out = [np.ones(hierarchy.n_cells, dtype=bool)]
+    succ = ctx.succ
+    pred_ptr, pred = ctx.predecessors()
+    out = [np.ones(ctx.n_cells, dtype=bool)]
     for goal, stay in reversed(edges):
         # W: cells that are goal (and completable onward) or stay with a successor in W.
         w = goal & out[0]
@@ -118,24 +109,22 @@ def _completable(
 
 
 def plan_apmdp(
-    world: Any,
-    hierarchy: Hierarchy,
-    task: TaskData,
+    world: World,
+    task: Task,
     start: int,
     solver: Solver,
     stats: PlanStats,
     *,
-    level_rule: str = "semantic",
+    level_rule: LevelRule | str = LevelRule.SEMANTIC,
     landmarks: bool = True,
     max_paths: int | None = 1000,
-    world_mdp: Any = None,
-    refine: str = "hop",
+    world_mdp: MDP | None = None,
+    refine: Refine | str = Refine.HOP,
 ) -> ApmdpPlan | None:
     """Plan with AP-MDP (no fallback: ``None`` when no automaton path succeeds).
 
     Args:
         world: the world.
-        hierarchy: its hierarchy.
         task: the task over the world's letters.
         start: the start cell index.
         solver: the shared solver.
@@ -143,51 +132,63 @@ def plan_apmdp(
         level_rule: ``"semantic"``, ``"syntactic"`` or ``"level0"``.
         landmarks: use the landmark abstraction (never with ``"level0"``).
         max_paths: the path bound (``None``: all paths).
-        world_mdp: a slippery level-0 MDP (use with ``level_rule="level0"``), or ``None``.
-        refine: ``"hop"`` or ``"corridor"`` (see :class:`~apmdp.plan.levels.LevelSolver`).
+        world_mdp: a slippery level-0 MDP (only with ``level_rule="level0"``), or ``None``.
+        refine: ``"hop"`` or ``"corridor"`` (see :mod:`apmdp.plan.refine`).
 
     Returns:
         The best plan found, or ``None``.
+
+    Raises:
+        ValueError: a slippery MDP with a level rule other than ``"level0"``.
     """
+    rule = LevelRule(level_rule)
+    ctx = context_of(world)
+    top = ctx.hierarchy.top
     q_init = task.q_after(start)
     found = simple_paths(task.delta, q_init, task.accepting, task.rejecting, max_paths=max_paths)
     stats.paths_total = found.total
     stats.paths_truncated = found.truncated
-    levels = LevelSolver(
-        hierarchy,
-        solver,
-        stats,
-        landmarks=landmarks and level_rule != "level0",
-        world_mdp=world_mdp,
-        refine=refine,
-    )
-    built_before = hierarchy.build_seconds
+    slippery: SlipperySolver | None = None
+    levels: LevelSolver | SlipperySolver
+    if world_mdp is not None:
+        if rule is not LevelRule.LEVEL0:
+            raise ValueError(f"a slippery world is planned at level 0, not with rule {rule}")
+        levels = slippery = SlipperySolver(world_mdp, solver, stats, {})
+    else:
+        levels = LevelSolver(
+            ctx,
+            solver,
+            stats,
+            landmarks=landmarks and rule is not LevelRule.LEVEL0,
+            refinement=refinement(refine),
+        )
+    built_before = ctx.build_seconds
     letter = task.letter_of_cell
     memo: dict[tuple[int, int, int], Segment | None] = {}
     edge_level: dict[tuple[int, int], int] = {}
+    edge_sets: dict[tuple[int, int], tuple[Guard, Guard]] = {}
+    highest = ctx.hierarchy.highest
 
-    edge_sets: dict[tuple[int, int], tuple[CellSet, CellSet]] = {}
-
-    def masks(q: int, q2: int) -> tuple[CellSet, CellSet]:
+    def masks(q: int, q2: int) -> tuple[Guard, Guard]:
         got = edge_sets.get((q, q2))
         if got is None:
             row = task.delta[q]  # the letters of edge_guards(task.delta, q, q2)
             got = edge_sets[(q, q2)] = (
-                levels.guard(row == q2, letter),
-                levels.guard(row == q, letter),
+                ctx.guard(row == q2, letter),
+                ctx.guard(row == q, letter),
             )
         return got
 
-    def level_of(q: int, q2: int, goal: CellSet, stay: CellSet) -> int:
-        if level_rule == "level0":
+    def level_of(q: int, q2: int, goal: Guard, stay: Guard) -> int:
+        if rule is LevelRule.LEVEL0:
             return 0
-        if level_rule == "syntactic":
-            return _syntactic_level(world, hierarchy, task, q, q2)
+        if rule is LevelRule.SYNTACTIC:
+            return _syntactic_level(world, top, task, q, q2)
         if landmarks:
             # Holes in the stay guard are refined around (LevelSolver.reach), so only the
             # goal has to be determined by the level's blocks.
-            return levels.determined_level(goal)
-        return levels.determined_level(goal, stay)
+            return highest(goal.determines)
+        return highest(lambda level: goal.determines(level) and stay.determines(level))
 
     def follow(
         path: list[int], allowed: list[np.ndarray] | None
@@ -210,8 +211,8 @@ def plan_apmdp(
                     part = levels.reach(lvl, seg.end, goal, stay)
                     memo[key] = part
             else:
-                goal = CellSet(goal.mask & allowed[i])
-                lvl = level_of(q, q2, goal, stay) if level_rule != "syntactic" else 0
+                goal = MaskGuard(ctx.hierarchy, goal.mask & allowed[i])
+                lvl = level_of(q, q2, goal, stay) if rule is not LevelRule.SYNTACTIC else 0
                 part = levels.reach(lvl, seg.end, goal, stay)
             used.append(lvl)
             if part is None:
@@ -227,7 +228,7 @@ def plan_apmdp(
             # A sub-goal was reached where the next one is unreachable: repair the
             # hand-offs with the cells from which the rest of the path can be completed.
             edges = [masks(q, q2) for q, q2 in pairwise(path)]
-            allowed = _completable(hierarchy, [(g.mask, s.mask) for g, s in edges])
+            allowed = _completable(ctx, [(g.mask, s.mask) for g, s in edges])
             if allowed[0][start]:
                 stats.fallbacks.append(f"hand-off repair on path {path} ({outcome})")
                 seg, states, used, outcome = follow(path, allowed[1:])
@@ -235,11 +236,10 @@ def plan_apmdp(
         length = len(seg.actions) if outcome.startswith("solved") else None
         stats.paths.append(PathOutcome(list(path), used, outcome, length))
         if length is not None and (best is None or length < len(best.actions)):
-            best = ApmdpPlan(
-                seg.cells, seg.actions, tuple(states), _policy(levels, path, seg, masks)
-            )
+            policy = None if slippery is None else _policy(slippery, path, seg, edge_sets)
+            best = ApmdpPlan(seg.cells, seg.actions, tuple(states), policy)
     stats.sizes["subproblems"] = len(memo)
-    built = hierarchy.build_seconds - built_before
+    built = ctx.build_seconds - built_before
     if built > 0:
         stats.add_time("build", built)
     return best

@@ -1,0 +1,353 @@
+"""The planner's per-world context: the models AP-MDP builds from a world, with bounded memory.
+
+The world owns its hierarchy (``world.hierarchy``: partitions, block graphs, the level
+rule). What only the planner needs lives here, built on first use and shared by every
+planning call on the world:
+
+- the level-0 MDP handle (the world's own ``world.to_mdp(0.0)``, fetched once),
+- the MDP of every level's block graph ("to block b" actions),
+- rooms as small local models (:class:`LocalRoom`), kept in an LRU bounded by their
+  local states summed,
+- the blocks' letters of each cell labelling (:class:`~apmdp.plan.guards.LetterBlocks`),
+  kept in an LRU bounded by the number of labellings,
+- the block masks of "reach block b2, stay in block b" one level down.
+
+Nothing here is proportional to the world per cached room: a room's local model indexes
+only its own cells and rim. A context is found with :func:`context_of`; contexts of at
+most :data:`MAX_WORLDS` worlds are kept, each dropped with its world.
+"""
+
+from __future__ import annotations
+
+import time
+import weakref
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from apmdp.env.hierarchy import Hierarchy
+from apmdp.env.world import World
+from apmdp.mdp import MDP
+from apmdp.plan.guards import (
+    MAX_BIT_LETTERS,
+    Guard,
+    LetterBlocks,
+    LetterGuard,
+    MaskGuard,
+    letter_blocks,
+)
+
+__all__ = [
+    "DEFAULT_LABELLINGS",
+    "DEFAULT_LOCAL_STATES",
+    "MAX_WORLDS",
+    "LocalRoom",
+    "PlanningContext",
+    "context_of",
+]
+
+#: Default bound of the room cache: local states (room cells and rims) summed over rooms.
+DEFAULT_LOCAL_STATES = 1 << 19
+#: Default bound of the letter-blocks cache: labellings (one per set of propositions).
+DEFAULT_LABELLINGS = 64
+#: Worlds whose planning context is kept (least recently planned on dropped first).
+MAX_WORLDS = 8
+
+
+@dataclass(frozen=True)
+class LocalRoom:
+    """A room as a small level-0 model (see :meth:`PlanningContext.local_room`).
+
+    Attributes:
+        room: the room (block index at level 1).
+        cells: int64[k], the world cell of every local state: the room's cells first
+            (ascending), then the cells outside it one move away (ascending).
+        n_inside: the number of the room's own cells.
+        inside: int64[n_inside], the room's own cells (``cells[:n_inside]``).
+        cell_list: ``cells`` as a list of ints (plans are mapped back through it).
+        rooms: int32[k], the room of every local state.
+        table: int32[k, n_actions], the local successor table.
+        mdp: the table as an :class:`apmdp.MDP`.
+    """
+
+    room: int
+    cells: np.ndarray
+    n_inside: int
+    inside: np.ndarray
+    cell_list: list[int]
+    rooms: np.ndarray
+    table: np.ndarray
+    mdp: MDP
+    _hops: dict[int, tuple[np.ndarray, np.ndarray]] = field(
+        default_factory=dict, repr=False, compare=False
+    )
+
+    @property
+    def n_states(self) -> int:
+        """Number of local states."""
+        return int(self.cells.shape[0])
+
+    def local_of(self, cell: int) -> int:
+        """The local state of a world cell of the room or its rim.
+
+        Raises:
+            KeyError: the cell is neither in the room nor one move outside it.
+        """
+        m = self.n_inside
+        i = int(self.inside.searchsorted(cell))
+        if i < m and self.inside[i] == cell:
+            return i
+        rim = self.cells[m:]
+        j = int(np.searchsorted(rim, cell))
+        if j < rim.shape[0] and int(rim[j]) == cell:
+            return m + j
+        raise KeyError(f"cell {cell} is not in room {self.room} or its rim")
+
+    def hop_masks(self, room2: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(goal, avoid)`` over the local states for "reach ``room2``, stay in the room"."""
+        got = self._hops.get(room2)
+        if got is None:
+            goal = self.rooms == room2
+            avoid = ~(goal | (self.rooms == self.room))
+            goal.setflags(write=False)
+            avoid.setflags(write=False)
+            got = self._hops[room2] = (goal, avoid)
+        return got
+
+
+def _index_dtype(n: int) -> type[np.signedinteger]:
+    return np.int32 if n < 2**31 else np.int64
+
+
+class PlanningContext:
+    """What AP-MDP builds from one world, kept for every planning call on it.
+
+    Args:
+        world: the world.
+        max_local_states: bound of the room cache (local states summed over rooms).
+        max_labellings: bound of the letter-blocks cache (labellings).
+
+    Attributes:
+        hierarchy: the world's hierarchy.
+        succ: the world's successor table (read-only).
+        n_cells: number of free cells.
+        max_local_states: the room cache's bound.
+        max_labellings: the letter-blocks cache's bound.
+        build_seconds: seconds spent building the models here (block and room MDPs).
+    """
+
+    def __init__(
+        self,
+        world: World,
+        *,
+        max_local_states: int = DEFAULT_LOCAL_STATES,
+        max_labellings: int = DEFAULT_LABELLINGS,
+    ) -> None:
+        self.hierarchy: Hierarchy = world.hierarchy
+        self.succ = world.successor_table()
+        self.n_cells = int(self.succ.shape[0])
+        self.max_local_states = int(max_local_states)
+        self.max_labellings = int(max_labellings)
+        self._world = weakref.ref(world)
+        self._cell_mdp: MDP | None = None
+        self._block_mdps: dict[int, MDP] = {}
+        self._members: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._local: OrderedDict[int, LocalRoom] = OrderedDict()
+        self._local_states = 0
+        self._pred: tuple[np.ndarray, np.ndarray] | None = None
+        self._children: dict[tuple[int, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
+        self._children = {}
+        self._letters: OrderedDict[int, tuple[weakref.ref[np.ndarray], LetterBlocks]]
+        self._letters = OrderedDict()
+        self.build_seconds = 0.0
+
+    # ------------------------------------------------------------------ shared models
+
+    def cell_mdp(self) -> MDP:
+        """The level-0 MDP: the world's own deterministic one (fetched once)."""
+        if self._cell_mdp is None:
+            world = self._world()
+            if world is None:
+                raise RuntimeError("the world of this planning context is gone")
+            self._cell_mdp = world.to_mdp(0.0)
+        return self._cell_mdp
+
+    def block_mdp(self, level: int) -> MDP:
+        """The MDP of the level's block graph ("to block b" actions; built once)."""
+        mdp = self._block_mdps.get(level)
+        if mdp is None:
+            t0 = time.perf_counter()
+            table = np.ascontiguousarray(self.hierarchy.graph(level).table, dtype=np.int32)
+            mdp = self._block_mdps[level] = MDP.from_successors(table)
+            self.build_seconds += time.perf_counter() - t0
+        return mdp
+
+    def predecessors(self) -> tuple[np.ndarray, np.ndarray]:
+        """The reverse move graph as CSR ``(ptr, cells)``: ``cells[ptr[c]:ptr[c+1]]`` move to c."""
+        if self._pred is None:
+            dt = _index_dtype(self.n_cells * self.succ.shape[1])
+            dst = self.succ.reshape(-1)
+            order = np.argsort(dst, kind="stable").astype(dt)
+            ptr = np.zeros(self.n_cells + 1, dtype=np.int64)
+            np.cumsum(np.bincount(dst, minlength=self.n_cells), out=ptr[1:])
+            # Row r of the flat table is cell r // n_actions.
+            self._pred = (ptr, (order // self.succ.shape[1]).astype(_index_dtype(self.n_cells)))
+        return self._pred
+
+    def cells_of(self, level: int, block: int) -> np.ndarray:
+        """The cells of one block of ``level``, ascending (from one sort per level)."""
+        members = self._members.get(level)
+        if members is None:
+            boc = self.hierarchy.block_of_cell(level)
+            nb = self.hierarchy.n_blocks(level)
+            order = np.argsort(boc, kind="stable").astype(_index_dtype(self.n_cells))
+            ptr = np.zeros(nb + 1, dtype=np.int64)
+            np.cumsum(np.bincount(boc, minlength=nb), out=ptr[1:])
+            members = self._members[level] = (order, ptr)
+        order, ptr = members
+        return order[int(ptr[block]) : int(ptr[block + 1])]
+
+    def local_room(self, room: int) -> LocalRoom:
+        """The level-0 successor table of one room and its outside neighbours (cached).
+
+        Local states ``0 .. m-1`` are the room's cells, ``m ..`` the cells outside it one
+        move away (each its own state, moving to itself): a sub-problem that stays in the
+        room is solved on this small table instead of the whole world, with the same
+        reachable states and the same counts. The cache keeps the most recently used
+        rooms up to ``max_local_states`` local states in all.
+        """
+        local = self._local.get(room)
+        if local is not None:
+            self._local.move_to_end(room)
+            return local
+        t0 = time.perf_counter()
+        inside = self.cells_of(1, room).astype(np.int64)
+        succ = self.succ[inside]
+        flat = succ.reshape(-1)
+        m = inside.shape[0]
+        pos = np.searchsorted(inside, flat)
+        hit = inside[np.minimum(pos, m - 1)] == flat
+        outside = np.unique(flat[~hit]).astype(np.int64)
+        index = np.where(hit, pos, m + np.searchsorted(outside, flat))
+        k = m + outside.shape[0]
+        table = np.concatenate(
+            [
+                index.reshape(succ.shape),
+                np.repeat(np.arange(m, k, dtype=np.int64)[:, None], succ.shape[1], axis=1),
+            ]
+        )
+        table = np.ascontiguousarray(table, dtype=np.int32)
+        cells = np.concatenate([inside, outside])
+        rooms = np.ascontiguousarray(self.hierarchy.block_of_cell(1)[cells], dtype=np.int32)
+        for a in (cells, rooms, table):
+            a.setflags(write=False)
+        local = LocalRoom(
+            room, cells, m, cells[:m], cells.tolist(), rooms, table, MDP.from_successors(table)
+        )
+        self._local[room] = local
+        self._local_states += k
+        while self._local_states > self.max_local_states and len(self._local) > 1:
+            _, old = self._local.popitem(last=False)
+            self._local_states -= old.n_states
+        self.build_seconds += time.perf_counter() - t0
+        return local
+
+    @property
+    def cached_rooms(self) -> int:
+        """Number of rooms in the local-model cache."""
+        return len(self._local)
+
+    @property
+    def cached_local_states(self) -> int:
+        """Local states summed over the rooms in the cache."""
+        return self._local_states
+
+    def children_masks(
+        self, level: int, block2: int, block: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Masks over the blocks of ``level - 1``: inside ``block2``, inside ``block``, neither.
+
+        Read-only and cached: the block-level goal, stay and avoid of "reach ``block2``,
+        stay in ``block``" one level down.
+        """
+        key = (level, block2, block)
+        got = self._children.get(key)
+        if got is None:
+            parent = self.hierarchy.graph(level - 1).parent
+            assert parent is not None
+            goal, stay = parent == block2, parent == block
+            avoid = ~(goal | stay)
+            for a in (goal, stay, avoid):
+                a.setflags(write=False)
+            got = self._children[key] = (goal, stay, avoid)
+        return got
+
+    def letter_blocks(self, letter_of_cell: np.ndarray, n_letters: int) -> LetterBlocks | None:
+        """The letters of every block for one cell labelling (LRU per labelling array).
+
+        One pass over the cells per labelling; a world's labelling for a set of
+        propositions is one cached array (``world.letters``), so tasks over the same
+        propositions share it (the cache holds the array weakly). ``None`` for alphabets
+        over :data:`~apmdp.plan.guards.MAX_BIT_LETTERS` letters.
+        """
+        if n_letters > MAX_BIT_LETTERS:
+            return None
+        key = id(letter_of_cell)
+        hit = self._letters.get(key)
+        if hit is not None and hit[0]() is letter_of_cell:
+            self._letters.move_to_end(key)
+            return hit[1]
+        lb = letter_blocks(self.hierarchy, letter_of_cell, n_letters)
+        self._letters[key] = (weakref.ref(letter_of_cell), lb)
+        while len(self._letters) > self.max_labellings:
+            self._letters.popitem(last=False)
+        return lb
+
+    def guard(self, letters: np.ndarray, letter_of_cell: np.ndarray) -> Guard:
+        """The cells whose letter is in ``letters`` (bool per letter), answered per block.
+
+        A :class:`~apmdp.plan.guards.LetterGuard` over the labelling's blocks' letters; a
+        :class:`~apmdp.plan.guards.MaskGuard` for alphabets too large for bit sets.
+        """
+        lb = self.letter_blocks(letter_of_cell, int(letters.shape[0]))
+        if lb is None:
+            return MaskGuard(self.hierarchy, letters[letter_of_cell])
+        return LetterGuard(self.hierarchy, letters, letter_of_cell, lb)
+
+    @property
+    def cached_labellings(self) -> int:
+        """Number of labellings in the letter-blocks cache."""
+        return len(self._letters)
+
+
+#: Planning contexts by world identity (a world's ``__eq__`` compares its arrays: too slow
+#: for a lookup on every planning call), least recently used first.
+_contexts: OrderedDict[int, tuple[weakref.ref[World], PlanningContext]] = OrderedDict()
+
+
+def context_of(world: World) -> PlanningContext:
+    """The planning context of ``world`` (made on first use; dropped with the world).
+
+    Args:
+        world: the world.
+
+    Returns:
+        The world's :class:`PlanningContext`.
+    """
+    key = id(world)
+    hit = _contexts.get(key)
+    if hit is not None and hit[0]() is world:
+        _contexts.move_to_end(key)
+        return hit[1]
+
+    def forget(_ref: weakref.ref[World], k: int = key) -> None:
+        got = _contexts.get(k)
+        if got is not None and got[0] is _ref:
+            del _contexts[k]
+
+    ctx = PlanningContext(world)
+    _contexts[key] = (weakref.ref(world, forget), ctx)
+    while len(_contexts) > MAX_WORLDS:
+        _contexts.popitem(last=False)
+    return ctx
