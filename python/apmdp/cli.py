@@ -83,11 +83,7 @@ def _cmd_translate(args: argparse.Namespace) -> int:
 
 
 def register_translate(sub: Subparsers) -> None:
-    """Register ``apmdp translate "sentence" ...``.
-
-    Args:
-        sub: the subparsers of the ``apmdp`` parser.
-    """
+    """Register ``apmdp translate "sentence" ...`` on ``sub``, the ``apmdp`` subparsers."""
     p = sub.add_parser("translate", help="translate English commands to LTL")
     p.add_argument("sentence", nargs="+", help="one or more commands (each one argument)")
     _add_model(p)
@@ -207,11 +203,7 @@ def _cmd_lang_pairs(args: argparse.Namespace) -> int:
 
 
 def register_lang(sub: Subparsers) -> None:
-    """Register ``apmdp lang train|eval|export|pairs``.
-
-    Args:
-        sub: the subparsers of the ``apmdp`` parser.
-    """
+    """Register ``apmdp lang train|eval|export|pairs`` on ``sub``, the ``apmdp`` subparsers."""
     from apmdp.lang import SHIPPED_PAIRS
 
     lang = sub.add_parser("lang", help="language grounding: train and evaluate models")
