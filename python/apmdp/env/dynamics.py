@@ -29,20 +29,31 @@ def successor_table(lin: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
     nx, ny, nz = shape
     n = lin.shape[0]
     px, py = nx + 2, ny + 2
-    x = lin % nx
-    rest = lin // nx
-    y = rest % ny
-    z = rest // ny
-    plin = (z + 1) * (px * py) + (y + 1) * px + (x + 1)
-    del x, y, z, rest
     padded = np.full(px * py * (nz + 2), -1, dtype=np.int32)
-    padded[plin] = np.arange(n, dtype=np.int32)
-    own = np.arange(n, dtype=np.int32)
+    dt = np.int32 if padded.shape[0] < 2**31 else np.int64
+    offsets = np.array([dx + dy * px + dz * px * py for dx, dy, dz in DELTAS.tolist()], dtype=dt)
     out = np.empty((n, 6), dtype=np.int32)
-    for a, (dx, dy, dz) in enumerate(DELTAS.tolist()):
-        target = padded[plin + (dx + dy * px + dz * px * py)]
-        out[:, a] = np.where(target >= 0, target, own)
+
+    def padded_index(lo: int, hi: int) -> np.ndarray:
+        # (z+1)*px*py + (y+1)*px + (x+1), written from the unpadded v = z*nx*ny + y*nx + x.
+        v = lin[lo:hi].astype(dt)
+        z, y = np.divmod(v // nx, ny)
+        return v + 2 * y + z * (2 * (nx + ny + 2)) + (px * py + nx + 3)
+
+    # In chunks of cells: the temporaries stay small (a 10^8-cell world's int64 coordinate
+    # arrays would be 800 MB each) and in cache.
+    for lo in range(0, n, _SUCC_CHUNK):
+        hi = min(lo + _SUCC_CHUNK, n)
+        padded[padded_index(lo, hi)] = np.arange(lo, hi, dtype=np.int32)
+    for lo in range(0, n, _SUCC_CHUNK):
+        hi = min(lo + _SUCC_CHUNK, n)
+        target = padded[padded_index(lo, hi)[:, None] + offsets[None, :]]
+        own = np.arange(lo, hi, dtype=np.int32)[:, None]
+        out[lo:hi] = np.where(target >= 0, target, own)
     return out
+
+
+_SUCC_CHUNK = 1 << 18
 
 
 def transition_csr(succ: np.ndarray, slip: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
