@@ -16,6 +16,7 @@ from apmdp.errors import (
 )
 from apmdp.limits import format_value
 from apmdp.ltl import DEFAULT_MAX_STATES, DEFAULT_TIME_LIMIT, Formula
+from apmdp.mdp import MDP
 from apmdp.plan.apmdp import ApmdpPlan, plan_apmdp
 from apmdp.plan.check import CheckReport, check, replay
 from apmdp.plan.options import MAX_SLIP, Method, Objective, PlanOptions
@@ -240,14 +241,25 @@ def _plan(
         )
         return PlanResult(PlanStatus.INFEASIBLE, [start_cell], [], [q_init], data, stats)
     solver = Solver(settings, stats)
-    t0 = time.perf_counter()
-    world_mdp = world.to_mdp(slip)
-    stats.add_time("build", time.perf_counter() - t0)
+    built: list[MDP] = []
+
+    def world_mdp() -> MDP:
+        """The level-0 MDP, built (or taken from the world's cache) only when needed.
+
+        AP-MDP on a deterministic world never needs it unless it falls back to P-MDP, and
+        at 10^8 cells it is gigabytes.
+        """
+        if not built:
+            t0 = time.perf_counter()
+            built.append(world.to_mdp(slip))
+            stats.add_time("build", time.perf_counter() - t0)
+        return built[0]
+
     found: Any = None
     policy = None
     expected: float | None = None
     if options.method is Method.PMDP:
-        found = plan_pmdp(world_mdp, data, start, solver, stats)
+        found = plan_pmdp(world_mdp(), data, start, solver, stats)
     else:
         rule = options.effective_level_rule
         if slip > 0:
@@ -261,14 +273,14 @@ def _plan(
             level_rule=rule,
             landmarks=options.landmarks,
             max_paths=options.max_paths,
-            world_mdp=world_mdp if slip > 0 else None,
+            world_mdp=world_mdp() if slip > 0 else None,
             refine=options.refine,
         )
         if found is None:
             stats.fallbacks.append("no automaton path succeeded: P-MDP on the whole task")
-            found = plan_pmdp(world_mdp, data, start, solver, stats)
+            found = plan_pmdp(world_mdp(), data, start, solver, stats)
     if found is None:
-        status = _failure_status(world_mdp, data, start, settings)
+        status = _failure_status(world_mdp(), data, start, settings)
         if status is PlanStatus.INFEASIBLE and slip > 0:
             stats.note = "no policy completes the task with probability 1 from the start"
         elif status is PlanStatus.INFEASIBLE:
@@ -285,7 +297,7 @@ def _plan(
         policy = {}
         for q in np.unique(found.product_q):
             sel = found.product_q == q
-            row = np.full(world_mdp.n_states, -1, dtype=np.int64)
+            row = np.full(world_mdp().n_states, -1, dtype=np.int64)
             row[found.product_cell[sel]] = found.policy[sel]
             policy[int(q)] = row.tolist()
     if settings.objective == Objective.STEPS:
@@ -312,7 +324,7 @@ def _plan(
     )
 
 
-def _failure_status(world_mdp: Any, data: Task, start: int, settings: SolverSettings) -> PlanStatus:
+def _failure_status(world_mdp: MDP, data: Task, start: int, settings: SolverSettings) -> PlanStatus:
     """Infeasible when no plan exists at all; budget when one exists but was missed.
 
     Decided by an exact P-MDP solve (``steps``, plan cap: the product's size) whose
