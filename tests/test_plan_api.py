@@ -10,6 +10,7 @@ import pytest
 import apmdp
 from apmdp import errors, worlds
 from apmdp.plan import PlanStatus, check
+from apmdp.plan.result import PathStatus
 
 
 @pytest.fixture(scope="module")
@@ -193,8 +194,9 @@ def test_example_phi2_direct_path_infeasible(e1) -> None:
     """
     task = "F ((room_3 | room_5 | room_6) & F (room_6 | room_2))"
     res = apmdp.plan(e1, task, method="apmdp")
-    outcomes = {len(p.states): p.outcome for p in res.stats.paths}
-    assert outcomes == {2: "failed at edge 0", 3: "solved"}
+    outcomes = {len(p.states): (p.outcome, p.failed_edge) for p in res.stats.paths}
+    assert outcomes == {2: (PathStatus.FAILED, 0), 3: (PathStatus.SOLVED, None)}
+    assert [p.describe() for p in res.stats.paths] == ["failed at edge 0", "solved"]
     assert res.length == 5 == apmdp.plan(e1, task, method="pmdp").length
     assert not res.stats.fallbacks
 

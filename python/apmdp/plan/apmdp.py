@@ -29,7 +29,7 @@ from apmdp.plan.level0 import SlipperySolver
 from apmdp.plan.levels import LevelSolver
 from apmdp.plan.options import LevelRule, Refine
 from apmdp.plan.refine import refinement
-from apmdp.plan.result import PathOutcome, PlanStats
+from apmdp.plan.result import PathOutcome, PathStatus, PlanStats
 from apmdp.plan.solver import Solver
 from apmdp.plan.subproblem import Segment
 from apmdp.plan.task import Task
@@ -192,8 +192,12 @@ def plan_apmdp(
 
     def follow(
         path: list[int], allowed: list[np.ndarray] | None
-    ) -> tuple[Segment, list[int], list[int], str]:
-        """Greedy concatenation along ``path``; ``allowed[i]`` restricts edge i's goal."""
+    ) -> tuple[Segment, list[int], list[int], int | None]:
+        """Greedy concatenation along ``path``; ``allowed[i]`` restricts edge i's goal.
+
+        Returns the plan so far, its automaton states, the levels used and the index of
+        the edge that failed (``None``: the path was followed to its end).
+        """
         seg = Segment((start,), ())
         states = [q_init]
         used: list[int] = []
@@ -216,25 +220,27 @@ def plan_apmdp(
                 part = levels.reach(lvl, seg.end, goal, stay)
             used.append(lvl)
             if part is None:
-                return seg, states, used, f"failed at edge {i}"
+                return seg, states, used, i
             seg = seg + part
             states.extend([q] * (len(part.cells) - 2) + [q2])
-        return seg, states, used, "solved"
+        return seg, states, used, None
 
     best: ApmdpPlan | None = None
     for path in found.paths:
-        seg, states, used, outcome = follow(path, None)
-        if outcome.startswith("failed at edge") and outcome != "failed at edge 0":
+        seg, states, used, failed = follow(path, None)
+        status = PathStatus.SOLVED if failed is None else PathStatus.FAILED
+        if failed is not None and failed > 0:
             # A sub-goal was reached where the next one is unreachable: repair the
             # hand-offs with the cells from which the rest of the path can be completed.
             edges = [masks(q, q2) for q, q2 in pairwise(path)]
             allowed = _completable(ctx, [(g.mask, s.mask) for g, s in edges])
             if allowed[0][start]:
-                stats.fallbacks.append(f"hand-off repair on path {path} ({outcome})")
-                seg, states, used, outcome = follow(path, allowed[1:])
-                outcome = "solved after hand-off repair" if outcome == "solved" else outcome
-        length = len(seg.actions) if outcome.startswith("solved") else None
-        stats.paths.append(PathOutcome(list(path), used, outcome, length))
+                stats.fallbacks.append(f"hand-off repair on path {path} (failed at edge {failed})")
+                seg, states, used, failed = follow(path, allowed[1:])
+                if failed is None:
+                    status = PathStatus.REPAIRED
+        length = None if failed is not None else len(seg.actions)
+        stats.paths.append(PathOutcome(list(path), used, status, length, failed))
         if length is not None and (best is None or length < len(best.actions)):
             policy = None if slippery is None else _policy(slippery, path, seg, edge_sets)
             best = ApmdpPlan(seg.cells, seg.actions, tuple(states), policy)

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
+from apmdp.mdp import MDP
 from apmdp.plan.result import PlanStats
 from apmdp.plan.solver import Solver
-from apmdp.plan.task import TaskData
+from apmdp.plan.task import Task
 
 __all__ = ["ProductPlan", "plan_pmdp"]
 
@@ -46,7 +46,7 @@ class ProductPlan:
 
 
 def plan_pmdp(
-    world_mdp: Any, task: TaskData, start: int, solver: Solver, stats: PlanStats
+    world_mdp: MDP, task: Task, start: int, solver: Solver, stats: PlanStats
 ) -> ProductPlan | None:
     """Plan on the product of ``world_mdp`` and the task's automaton.
 

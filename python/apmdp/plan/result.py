@@ -12,7 +12,7 @@ if TYPE_CHECKING:
     from apmdp.plan.check import CheckReport
     from apmdp.plan.task import Task
 
-__all__ = ["PathOutcome", "PlanResult", "PlanStats", "PlanStatus"]
+__all__ = ["PathOutcome", "PathStatus", "PlanResult", "PlanStats", "PlanStatus"]
 
 Cell = tuple[int, int, int]
 
@@ -29,22 +29,49 @@ class PlanStatus(StrEnum):
         return self.value
 
 
+class PathStatus(StrEnum):
+    """What became of one automaton path AP-MDP tried (a ``str`` enum)."""
+
+    SOLVED = "solved"
+    REPAIRED = "solved after hand-off repair"
+    FAILED = "failed"
+
+    def __str__(self) -> str:
+        return self.value
+
+
 @dataclass
 class PathOutcome:
     """One automaton path AP-MDP tried, and what became of it.
 
     Attributes:
         states: the automaton states along the path, initial to accepting.
-        levels: the abstraction level each edge's sub-problem was solved at.
-        outcome: ``"solved"``, ``"failed at edge i"`` (a sub-problem had no plan) or
-            ``"skipped"`` (not tried because of the path bound).
+        levels: the abstraction level each edge's sub-problem was solved at (up to the
+            edge that failed).
+        outcome: solved, solved after a hand-off repair (the greedy concatenation stopped
+            at a later edge; it was re-run with each goal restricted to the cells from
+            which the rest of the path can be completed), or failed.
         length: the concatenated plan's number of actions (``None`` unless solved).
+        failed_edge: the index of the edge whose sub-problem had no plan (``None`` unless
+            failed).
     """
 
     states: list[int]
     levels: list[int]
-    outcome: str
+    outcome: PathStatus
     length: int | None = None
+    failed_edge: int | None = None
+
+    @property
+    def solved(self) -> bool:
+        """Whether the path gave a plan (with or without a hand-off repair)."""
+        return self.outcome is not PathStatus.FAILED
+
+    def describe(self) -> str:
+        """The outcome in words (``"failed at edge 1"``, ``"solved"``, ...)."""
+        if self.outcome is PathStatus.FAILED:
+            return f"failed at edge {self.failed_edge}"
+        return str(self.outcome)
 
 
 @dataclass
