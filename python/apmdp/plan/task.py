@@ -31,7 +31,7 @@ from apmdp.ltl import (
 from apmdp.ltl.automaton import check_max_states
 from apmdp.ltl.budget import Deadline, running
 
-__all__ = ["Task", "TaskData", "TaskSpec", "build_task", "prepare_task"]
+__all__ = ["Task", "TaskSpec", "build_task", "prepare_task"]
 
 _Array = npt.NDArray[np.int32]
 
@@ -173,9 +173,6 @@ class Task:
         return replace(self, delta=delta, q0=self.n_states)
 
 
-#: The name this type had before it was public.
-TaskData = Task
-
 #: What :func:`build_task` (and :func:`apmdp.plan`) accept as a task.
 TaskSpec = str | Formula | PlanningAutomaton | Task
 
@@ -220,7 +217,8 @@ def build_task(
         return _build(world, task, max_states, deadline)
 
 
-#: The name :func:`build_task` had before it was public.
+#: The name :func:`build_task` had before it was public (``benches/task_phases.py`` times
+#: it under this name).
 prepare_task = build_task
 
 
