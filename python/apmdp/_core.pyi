@@ -11,6 +11,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 __version__: str
+OBJECTIVES: tuple[str, ...]
+PLANNER_OBJECTIVES: tuple[str, ...]
+PAPER_GAMMA: float
+PAPER_GOAL_REWARD: float
+PAPER_STAY_REWARD: float
+PAPER_FAIL_REWARD: float
+MAX_THREADS: int
 
 @final
 class Mdp:
@@ -24,7 +31,7 @@ class Mdp:
     ) -> Mdp: ...
     @staticmethod
     def from_successors(
-        table: NDArray[np.int64], cost: NDArray[np.float64] | None = None
+        table: NDArray[np.int64] | NDArray[np.int32], cost: NDArray[np.float64] | None = None
     ) -> Mdp: ...
     @property
     def n_states(self) -> int: ...
@@ -41,7 +48,111 @@ class Mdp:
     def to_csr(
         self,
     ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]: ...
+    def forward_reachable(
+        self, start: int, terminal: NDArray[np.bool_] | None = None
+    ) -> NDArray[np.bool_]: ...
+    def backward_reachable(
+        self, target: NDArray[np.bool_], through: NDArray[np.bool_]
+    ) -> NDArray[np.bool_]: ...
+    def completable(
+        self, edges: list[tuple[NDArray[np.bool_], NDArray[np.bool_]]]
+    ) -> list[NDArray[np.bool_]]: ...
 
+@final
+class Options:
+    @property
+    def tol(self) -> float: ...
+    @property
+    def max_sweeps(self) -> int: ...
+    @property
+    def gamma(self) -> float: ...
+    @property
+    def method(self) -> str: ...
+    @property
+    def order(self) -> str: ...
+    @property
+    def max_plan_steps(self) -> int | None: ...
+    @property
+    def parallel_threshold(self) -> int: ...
+    @property
+    def reorder_threshold(self) -> int: ...
+    @property
+    def n_threads(self) -> int: ...
+
+@final
+class Solution:
+    @property
+    def values(self) -> NDArray[np.float64]: ...
+    @property
+    def policy(self) -> NDArray[np.int32]: ...
+    @property
+    def sweeps(self) -> int: ...
+    @property
+    def backups(self) -> int: ...
+    @property
+    def backups_paper(self) -> int: ...
+    @property
+    def residual(self) -> float: ...
+    @property
+    def status(self) -> str: ...
+    @property
+    def n_considered(self) -> int: ...
+    @property
+    def n_updated(self) -> int: ...
+    @property
+    def plan(self) -> tuple[NDArray[np.int64], NDArray[np.int64], bool] | None: ...
+
+@final
+class Reach:
+    @property
+    def value(self) -> float: ...
+    @property
+    def sweeps(self) -> int: ...
+    @property
+    def backups(self) -> int: ...
+    @property
+    def backups_paper(self) -> int: ...
+    @property
+    def converged(self) -> bool: ...
+    @property
+    def n_considered(self) -> int: ...
+    @property
+    def states(self) -> list[int]: ...
+    @property
+    def actions(self) -> list[int]: ...
+    @property
+    def reached(self) -> bool: ...
+    @property
+    def policy(self) -> NDArray[np.int32] | None: ...
+
+@final
+class Chain:
+    @property
+    def cells(self) -> list[int]: ...
+    @property
+    def actions(self) -> list[int]: ...
+    @property
+    def ends(self) -> list[int]: ...
+    @property
+    def failed(self) -> int | None: ...
+    @property
+    def stopped(self) -> int | None: ...
+    @property
+    def solves(self) -> int: ...
+    @property
+    def sweeps(self) -> int: ...
+    @property
+    def backups(self) -> int: ...
+    @property
+    def backups_paper(self) -> int: ...
+    @property
+    def n_considered(self) -> int: ...
+    @property
+    def converged(self) -> bool: ...
+    @property
+    def last_value(self) -> float: ...
+
+def options(objective: str, *, planner: bool = False) -> Options: ...
 def solve(
     mdp: Mdp,
     objective: str,
@@ -49,34 +160,22 @@ def solve(
     target: NDArray[np.bool_] | None = None,
     avoid: NDArray[np.bool_] | None = None,
     start: int | None = None,
-    gamma: float = 0.99,
+    gamma: float | None = None,
     row_reward: NDArray[np.float64] | None = None,
     arrival_reward: NDArray[np.float64] | None = None,
-    tol: float = 1e-10,
-    max_sweeps: int = 1000000,
+    tol: float | None = None,
+    max_sweeps: int | None = None,
     method: str = "gauss-seidel",
     order: str = "auto",
     order_array: NDArray[np.int64] | None = None,
-    v0: float = 0.0,
+    v0: float | None = None,
     v0_array: NDArray[np.float64] | None = None,
-    auto_v0: bool = True,
     n_threads: int = 0,
-    parallel_threshold: int = 100000,
+    parallel_threshold: int | None = None,
     time_limit: float | None = None,
-    max_plan_steps: int = 100,
-    reorder_threshold: int = 65536,
-) -> tuple[
-    NDArray[np.float64],
-    NDArray[np.int32],
-    int,
-    int,
-    int,
-    float,
-    str,
-    int,
-    int,
-    tuple[NDArray[np.int64], NDArray[np.int64], bool] | None,
-]: ...
+    max_plan_steps: int | None = None,
+    reorder_threshold: int | None = None,
+) -> Solution: ...
 def extract_plan(
     mdp: Mdp,
     policy: NDArray[np.int32],
@@ -90,23 +189,19 @@ def reach(
     target: NDArray[np.bool_],
     avoid: NDArray[np.bool_],
     start: int,
+    objective: str,
     *,
-    paper: tuple[float, float, float] | None,
-    gamma: float,
-    tol: float,
-    max_sweeps: int,
-    max_plan_steps: int,
-    want_policy: bool,
-) -> tuple[
-    float,
-    int,
-    int,
-    int,
-    bool,
-    int,
-    tuple[list[int], list[int], bool] | None,
-    NDArray[np.int32] | None,
-]: ...
+    max_plan_steps: int | None = None,
+    want_policy: bool = False,
+) -> Reach: ...
+def reach_chain(
+    hops: list[tuple[Mdp, NDArray[np.bool_], NDArray[np.bool_], NDArray[np.int64]]],
+    start: int,
+    objective: str,
+    *,
+    stop_at: list[NDArray[np.int64] | None] | None = None,
+    max_plan_steps: int | None = None,
+) -> Chain: ...
 def build_product(
     world: Mdp,
     letter_of_state: NDArray[np.int64],

@@ -6,14 +6,15 @@ on it passes only per-call masks (target, avoid) and a start state.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from apmdp import _core as _native
-from apmdp._arrays import as_float, as_index
-from apmdp.errors import InvalidModelError
+from apmdp._arrays import as_float, as_index, as_mask
+from apmdp.errors import InvalidArgumentError, InvalidModelError
 
 __all__ = ["MDP"]
 
@@ -88,7 +89,10 @@ class MDP:
                 a bad cost.
             KeyboardInterrupt: On Ctrl-C while a large table is checked.
         """
-        t = as_index("table", table, ndim=2, model=True)
+        t32 = _table32(table)
+        t: NDArray[np.int32] | NDArray[np.int64] = (
+            as_index("table", table, ndim=2, model=True) if t32 is None else t32
+        )
         if t.shape[0] == 0 or t.shape[1] == 0:
             raise InvalidModelError(
                 f"table has shape {t.shape}: expected at least 1 state and 1 action"
@@ -170,12 +174,101 @@ class MDP:
         """The CSR arrays ``(state_ptr, row_ptr, col, prob)``, whatever the storage."""
         return self._core.to_csr()
 
+    def forward_reachable(self, start: int, terminal: ArrayLike | None = None) -> NDArray[np.bool_]:
+        """The states reachable from ``start`` through non-terminal states.
+
+        Args:
+            start: The start state.
+            terminal: Optional bool mask of states that are reached but not left (default:
+                none).
+
+        Returns:
+            bool[n_states]; terminal states reached are included.
+
+        Raises:
+            InvalidArgumentError: A start out of range or a mask of the wrong length or
+                type (the message names it).
+            KeyboardInterrupt: On Ctrl-C.
+        """
+        s = _state("start", start, self.n_states)
+        term = None if terminal is None else as_mask("terminal", terminal, self.n_states)
+        return self._core.forward_reachable(s, term)
+
+    def backward_reachable(self, target: ArrayLike, through: ArrayLike) -> NDArray[np.bool_]:
+        """The states that reach a ``target`` state moving only through ``through`` states.
+
+        A state is included when it is a target, or when it is a ``through`` state with a
+        row reaching an included state with positive probability.
+
+        Args:
+            target: Bool mask of target states.
+            through: Bool mask of the states that may be crossed (the "stay" set).
+
+        Returns:
+            bool[n_states], targets included.
+
+        Raises:
+            InvalidArgumentError: A mask of the wrong length or type.
+            KeyboardInterrupt: On Ctrl-C.
+        """
+        n = self.n_states
+        return self._core.backward_reachable(
+            as_mask("target", target, n), as_mask("through", through, n)
+        )
+
+    def completable(self, edges: Sequence[tuple[ArrayLike, ArrayLike]]) -> list[NDArray[np.bool_]]:
+        """Backward along a path of ``(goal, stay)`` edges: where its rest can be completed.
+
+        ``out[i]`` holds the states from which edges ``i, i + 1, ...`` can all be taken in
+        turn (graph reachability, no value iteration); ``out[len(edges)]`` is every state.
+        For edge ``i``, ``W = backward_reachable(goal_i & out[i + 1], stay_i)``, and
+        ``out[i]`` holds the states with a successor in ``W`` (the state itself was already
+        read: the next one must be in ``W``). One call into the core for the whole path.
+
+        Args:
+            edges: Per edge, bool masks ``(goal, stay)`` over the states.
+
+        Returns:
+            ``len(edges) + 1`` bool masks.
+
+        Raises:
+            InvalidArgumentError: A mask of the wrong length or type (naming the edge).
+            KeyboardInterrupt: On Ctrl-C.
+        """
+        n = self.n_states
+        masks = [
+            (as_mask(f"edge {i}: goal", g, n), as_mask(f"edge {i}: stay", s, n))
+            for i, (g, s) in enumerate(edges)
+        ]
+        return self._core.completable(masks)
+
     def __repr__(self) -> str:
         kind = f"deterministic, {self.n_actions} actions" if self.is_deterministic else "CSR"
         return f"MDP({self.n_states} states, {self.n_rows} rows, {kind})"
 
     def __reduce__(self) -> Any:
         raise TypeError("MDP objects are not picklable; rebuild them from their arrays")
+
+
+def _table32(table: Any) -> NDArray[np.int32] | None:
+    """``table`` if it is a contiguous 2-d int32 array (the core reads it in place)."""
+    if (
+        isinstance(table, np.ndarray)
+        and table.dtype == np.int32
+        and table.ndim == 2
+        and table.flags.c_contiguous
+    ):
+        return table
+    return None
+
+
+def _state(name: str, value: Any, n: int) -> int:
+    """``value`` as a state index in ``[0, n)`` (a Python or numpy integer, not a bool)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
+        raise InvalidArgumentError(f"{name} is {value!r:.80}, expected a state index")
+    if not 0 <= int(value) < n:
+        raise InvalidArgumentError(f"{name} is {int(value)}, out of range [0, {n})")
+    return int(value)
 
 
 def _flat_cost(cost: ArrayLike | None) -> NDArray[np.float64] | None:

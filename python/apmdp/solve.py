@@ -49,23 +49,29 @@ __all__ = [
     "solve",
 ]
 
-PAPER_GAMMA = 0.99
-PAPER_TOL = 1e-4
-PAPER_MAX_SWEEPS = 50
-PAPER_GOAL_REWARD = 100.0
-PAPER_STAY_REWARD = -1.0
-PAPER_FAIL_REWARD = -100.0
+# Every default and constant below is the core's (defined once, in rust/apmdp-core vi.rs).
+_STEPS = _core.options("steps")
+_PAPER = _core.options("paper")
+
+PAPER_GAMMA: float = _core.PAPER_GAMMA
+PAPER_TOL: float = _PAPER.tol
+PAPER_MAX_SWEEPS: int = _PAPER.max_sweeps
+PAPER_GOAL_REWARD: float = _core.PAPER_GOAL_REWARD
+PAPER_STAY_REWARD: float = _core.PAPER_STAY_REWARD
+PAPER_FAIL_REWARD: float = _core.PAPER_FAIL_REWARD
 
 #: Default tolerance (max |dV| of a sweep) of the exact objectives.
-DEFAULT_TOL = 1e-10
+DEFAULT_TOL: float = _STEPS.tol
 #: Default sweep cap of the exact objectives.
-DEFAULT_MAX_SWEEPS = 1_000_000
+DEFAULT_MAX_SWEEPS: int = _STEPS.max_sweeps
 #: Jacobi sweeps updating at least this many states run on several threads.
-DEFAULT_PARALLEL_THRESHOLD = 100_000
+DEFAULT_PARALLEL_THRESHOLD: int = _STEPS.parallel_threshold
 #: Gauss-Seidel solves updating at least this many states run on a renumbered copy.
-DEFAULT_REORDER_THRESHOLD = 1 << 16
+DEFAULT_REORDER_THRESHOLD: int = _STEPS.reorder_threshold
+#: Default step cap of an extracted plan (the reference's 100).
+DEFAULT_MAX_PLAN_STEPS: int = _STEPS.max_plan_steps or 100
 #: Most worker threads a solve accepts (``n_threads``; the core's ``MAX_THREADS``).
-MAX_THREADS = 1024
+MAX_THREADS: int = _core.MAX_THREADS
 
 #: Caps (sweeps, plan steps, thresholds) above this are the same as this: no limit.
 _CAP = sys.maxsize
@@ -119,7 +125,11 @@ def _model(value: Any) -> MDP:
 
 
 class Objective(StrEnum):
-    """What :func:`solve` optimises."""
+    """What :func:`solve` optimises.
+
+    The core's names (``_core.OBJECTIVES``): one vocabulary for the core, :func:`solve` and
+    the planners (which take ``steps`` and ``paper``).
+    """
 
     STEPS = "steps"
     REACH = "reach"
@@ -250,7 +260,7 @@ def solve(
     n_threads: int | None = None,
     parallel_threshold: int = DEFAULT_PARALLEL_THRESHOLD,
     time_limit: float | None = None,
-    max_plan_steps: int = 100,
+    max_plan_steps: int = DEFAULT_MAX_PLAN_STEPS,
     reorder_threshold: int = DEFAULT_REORDER_THRESHOLD,
 ) -> SolveResult:
     """Solves ``mdp`` by value iteration (GIL released; Ctrl-C raises KeyboardInterrupt).
@@ -320,25 +330,27 @@ def solve(
         reward is not None or arrival_reward is not None
     ):
         raise InvalidArgumentError(f"objective {obj.value!r} takes no reward; use the MDP's cost")
-    if paper:
-        if tgt is None:
-            raise InvalidArgumentError("objective 'paper' needs a target mask")
-        arr = np.full(n, PAPER_STAY_REWARD)
+    if paper and tgt is None:
+        raise InvalidArgumentError("objective 'paper' needs a target mask")
+    gamma_f = None if gamma is None else _real("gamma", gamma)
+    core_objective = obj.value
+    arrival = (
+        None if arrival_reward is None else as_float("arrival_reward", arrival_reward, length=n)
+    )
+    if paper and gamma_f is not None and gamma_f != PAPER_GAMMA:
+        # The paper's rewards under another discount: the core's discounted objective.
+        core_objective = Objective.DISCOUNTED.value
+        arrival = np.full(n, PAPER_STAY_REWARD)
         if avd is not None:
-            arr[avd] = PAPER_FAIL_REWARD
-        arr[tgt] = PAPER_GOAL_REWARD
-        arrival: NDArray[np.float64] | None = arr
-    else:
-        arrival = (
-            None if arrival_reward is None else as_float("arrival_reward", arrival_reward, length=n)
-        )
+            arrival[avd] = PAPER_FAIL_REWARD
+        arrival[tgt] = PAPER_GOAL_REWARD
     rew = None if reward is None else as_float("reward", reward, length=mdp.n_rows)
-    tol_f = _real("tol", PAPER_TOL if paper else DEFAULT_TOL) if tol is None else _real("tol", tol)
-    if max_sweeps is None:
-        max_sweeps = PAPER_MAX_SWEEPS if paper else DEFAULT_MAX_SWEEPS
-    sweeps_cap = _integer("max_sweeps", max_sweeps, cap=_CAP)
+    tol_f = None if tol is None else _real("tol", tol)
+    sweeps_cap = None if max_sweeps is None else _integer("max_sweeps", max_sweeps, cap=_CAP)
+    if core_objective != obj.value:  # the paper's settings, under another discount
+        tol_f = PAPER_TOL if tol_f is None else tol_f
+        sweeps_cap = PAPER_MAX_SWEEPS if sweeps_cap is None else sweeps_cap
     plan_cap = _integer("max_plan_steps", max_plan_steps, cap=_CAP)
-    gamma_f = PAPER_GAMMA if gamma is None else _real("gamma", gamma)
     if method is None:
         method = "gauss-seidel"
     if not isinstance(method, str) or method not in _METHODS:
@@ -365,19 +377,12 @@ def solve(
                 f"order is {_show(order)}, expected one of {names} or an array of states"
             )
         order_name = order
-        if paper and order == "auto":
-            order_name = "bfs" if start is not None else "index"
+        if paper and order == "auto" and core_objective != obj.value:
+            order_name = "bfs" if start is not None else "index"  # what 'paper' means by auto
     else:
         order_array = as_index("order", order)
-    v0_const = 0.0
+    v0_const: float | None = None
     v0_array = None
-    core_objective = {
-        Objective.STEPS: "min-cost",
-        Objective.REACH: "max-prob",
-        Objective.DISCOUNTED: "discounted",
-        Objective.PAPER: "discounted",
-    }[obj]
-    auto_v0 = v0 is None
     if v0 is not None:
         if isinstance(v0, str | bytes) or np.ndim(v0) == 0:
             if isinstance(v0, bool | np.bool_) or not isinstance(
@@ -387,43 +392,42 @@ def solve(
             v0_const = _real("v0", v0)
         else:
             v0_array = as_float("v0", v0, length=n)
-    kwargs: dict[str, Any] = {
-        "target": tgt,
-        "avoid": avd,
-        "start": start,
-        "gamma": gamma_f,
-        "row_reward": rew,
-        "arrival_reward": arrival,
-        "tol": tol_f,
-        "max_sweeps": sweeps_cap,
-        "method": method,
-        "order": order_name,
-        "order_array": order_array,
-        "v0": v0_const,
-        "v0_array": v0_array,
-        "auto_v0": auto_v0,
-        "n_threads": threads,
-        "parallel_threshold": parallel,
-        "time_limit": limit,
-        "max_plan_steps": plan_cap,
-        "reorder_threshold": reorder,
-    }
     t0 = time.perf_counter()
-    raw = _core.solve(mdp._core, core_objective, **kwargs)
+    raw = _core.solve(
+        mdp._core,
+        core_objective,
+        target=tgt,
+        avoid=avd,
+        start=start,
+        gamma=gamma_f,
+        row_reward=rew,
+        arrival_reward=arrival,
+        tol=tol_f,
+        max_sweeps=sweeps_cap,
+        method=method,
+        order=order_name,
+        order_array=order_array,
+        v0=v0_const,
+        v0_array=v0_array,
+        n_threads=threads,
+        parallel_threshold=parallel,
+        time_limit=limit,
+        max_plan_steps=plan_cap,
+        reorder_threshold=reorder,
+    )
     seconds = time.perf_counter() - t0
-    values, policy, sweeps, backups, backups_paper, residual, status, n_cons, n_upd, plan = raw
     return SolveResult(
         objective=obj,
-        values=values,
-        policy=policy,
-        sweeps=sweeps,
-        backups=backups,
-        backups_paper=backups_paper,
-        residual=residual,
-        status=SolveStatus(status),
-        n_considered=n_cons,
-        n_updated=n_upd,
-        plan=_plan(plan),
+        values=raw.values,
+        policy=raw.policy,
+        sweeps=raw.sweeps,
+        backups=raw.backups,
+        backups_paper=raw.backups_paper,
+        residual=raw.residual,
+        status=SolveStatus(raw.status),
+        n_considered=raw.n_considered,
+        n_updated=raw.n_updated,
+        plan=_plan(raw.plan),
         seconds=seconds,
     )
 

@@ -1,14 +1,20 @@
 """Level-0 dynamics as flat arrays: successor table, CSR transitions, reachability.
 
-Pure numpy functions over free-cell indices; :class:`apmdp.env.world.World` calls them once
-and caches the results. No Python loop runs per cell.
+Functions over free-cell indices (numpy, and the Rust core for reachability);
+:class:`apmdp.env.world.World` calls them once and caches the results. No Python loop runs
+per cell.
 """
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from apmdp.env.actions import DELTAS, SLIP_ALTERNATIVES
+
+if TYPE_CHECKING:
+    from apmdp.mdp import MDP
 
 __all__ = ["components", "reachable", "successor_table", "transition_csr"]
 
@@ -108,11 +114,11 @@ def _slip_chunk(succ: np.ndarray, slip: float) -> tuple[np.ndarray, np.ndarray, 
         for k, b in enumerate(alts, start=1):
             keys[:, a, k] = succ[:, b].astype(np.int64) * 8 + k
             prob_of[a, k] = slip / len(alts)
-    keys = np.sort(keys.reshape(rows, width), axis=1).reshape(-1)
-    valid = keys != pad
-    targets = keys >> 3
+    flat = np.sort(keys.reshape(rows, width), axis=1).reshape(-1)
+    valid = flat != pad
+    targets = flat >> 3
     row_of = np.repeat(np.arange(rows, dtype=np.int64), width)
-    probs = np.where(valid, prob_of[row_of % 6, np.where(valid, keys & 7, 0)], 0.0)
+    probs = np.where(valid, prob_of[row_of % 6, np.where(valid, flat & 7, 0)], 0.0)
     starts_mask = valid.copy()
     starts_mask[1:] &= (targets[1:] != targets[:-1]) | (row_of[1:] != row_of[:-1])
     starts = np.flatnonzero(starts_mask)
@@ -125,30 +131,23 @@ def _slip_chunk(succ: np.ndarray, slip: float) -> tuple[np.ndarray, np.ndarray, 
     return counts, targets[starts].astype(np.int32), sums
 
 
-def reachable(succ: np.ndarray, start: int) -> np.ndarray:
-    """Free cells reachable from ``start`` (breadth-first, one numpy step per BFS layer).
+def reachable(succ: np.ndarray, start: int, *, mdp: MDP | None = None) -> np.ndarray:
+    """Free cells reachable from ``start`` (one breadth-first search in the Rust core).
 
     Args:
         succ: int32 [n, 6] successor table (slip moves are moves of other actions, so this
             is also reachability under any slip).
         start: Free-cell index of the start.
+        mdp: The same table as an :class:`apmdp.MDP`, when the caller has one (then no
+            model is built here; otherwise an int32 table is read in place).
 
     Returns:
         bool [n].
     """
-    seen = np.zeros(succ.shape[0], dtype=bool)
-    seen[start] = True
-    frontier = np.array([start], dtype=np.int64)
-    while frontier.size:
-        nxt = succ[frontier].reshape(-1)
-        nxt = nxt[~seen[nxt]]
-        if not nxt.size:
-            break
-        nxt = np.sort(nxt)
-        nxt = nxt[np.r_[True, nxt[1:] != nxt[:-1]]]
-        seen[nxt] = True
-        frontier = nxt
-    return seen
+    from apmdp.mdp import MDP
+
+    model = MDP.from_successors(succ) if mdp is None else mdp
+    return model.forward_reachable(int(start))
 
 
 def components(succ: np.ndarray, mask: np.ndarray) -> np.ndarray:

@@ -5,42 +5,36 @@ comparison run with identical settings and every backup is counted once.
 
 AP-MDP runs many small solves per task (a room's local model, a block graph), where the
 checks and conversions of :func:`apmdp.solve.solve` cost more than the value iteration
-itself. :class:`Solver` therefore fixes the settings once per planning call, with the same
-defaults and constants as :func:`apmdp.solve.solve` (imported from it, so both stay in
-step; ``tests/test_plan_lean.py`` checks that they agree), and calls the core's ``reach``:
-the solve of ``apmdp.solve`` with those options, taking the paper's rewards as three
-numbers (not a full-size array) and returning only the start's value, the counts and the
-plan as lists (the full-size policy only when asked for).
+itself. :class:`Solver` therefore calls the core's ``reach``: the core's solve with the
+planners' options (``Options::planner`` in the core, the same defaults as
+:func:`apmdp.solve.solve`; ``tests/test_plan_lean.py`` checks that they agree), the paper's
+rewards computed in the core from the masks, and only the start's value, the counts and
+the plan back (the full-size policy only when asked for). A chain of hops (a room plan's
+refinement) is one call: :meth:`Solver.reach_chain`.
 """
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
 from time import perf_counter
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import NDArray
 
 from apmdp import _core
 from apmdp.errors import InvalidArgumentError
+from apmdp.mdp import MDP
 from apmdp.plan.result import PlanStats
-from apmdp.solve import (
-    DEFAULT_MAX_SWEEPS,
-    DEFAULT_TOL,
-    PAPER_FAIL_REWARD,
-    PAPER_GAMMA,
-    PAPER_GOAL_REWARD,
-    PAPER_MAX_SWEEPS,
-    PAPER_STAY_REWARD,
-    PAPER_TOL,
-    _integer,
-    _show,
-)
+from apmdp.solve import _integer, _show
 
-__all__ = ["OBJECTIVES", "Reach", "Solver", "SolverSettings"]
+__all__ = ["OBJECTIVES", "Chain", "Hop", "Reach", "Solver", "SolverSettings"]
 
-#: Objective names accepted by the planners.
-OBJECTIVES = ("steps", "paper")
+#: Objective names accepted by the planners (the core's ``ObjectiveKind::PLANNER``, a
+#: subset of :class:`apmdp.solve.Objective`).
+OBJECTIVES: tuple[str, ...] = _core.PLANNER_OBJECTIVES
 
 
 @dataclass(frozen=True)
@@ -86,23 +80,55 @@ class Reach(NamedTuple):
     expected: float
 
 
-def _core_options(objective: str) -> tuple[str, dict[str, Any]]:
-    """The core's objective name and the fixed keyword arguments of ``objective``.
+class Hop(NamedTuple):
+    """One hop of a chain (see :meth:`Solver.reach_chain`).
 
-    These are the values :func:`apmdp.solve.solve` passes for the objective with every
-    option left at its default and a start state given.
+    Attributes:
+        mdp: the hop's model (e.g. a room's local model).
+        goal: bool mask of goal states of ``mdp``.
+        avoid: bool mask of avoid states of ``mdp``.
+        cells: int64, the world cell of every state of ``mdp``.
     """
-    if objective == "steps":
-        return "min-cost", {"tol": DEFAULT_TOL, "max_sweeps": DEFAULT_MAX_SWEEPS}
-    if objective == "paper":
-        return "discounted", {
-            "gamma": PAPER_GAMMA,
-            "tol": PAPER_TOL,
-            "max_sweeps": PAPER_MAX_SWEEPS,
-            "order": "bfs",
-        }
-    names = ", ".join(repr(o) for o in OBJECTIVES)
-    raise InvalidArgumentError(f"objective is {_show(objective)}, expected one of {names}")
+
+    mdp: MDP
+    goal: NDArray[np.bool_]
+    avoid: NDArray[np.bool_]
+    cells: NDArray[np.int64]
+
+
+class Chain(NamedTuple):
+    """The result of :meth:`Solver.reach_chain`.
+
+    Attributes:
+        cells: world cells visited, the start first, every solved hop after it.
+        actions: the action of each step (index among the local state's rows).
+        ends: per solved hop, the index in ``cells`` where it ended: hop ``i`` is
+            ``cells[a:ends[i] + 1]`` and ``actions[a:ends[i]]`` with ``a = ends[i - 1]``
+            (0 for the first hop).
+        failed: the first hop without a plan (the chain stopped there), else ``None``.
+        stopped: the first hop whose start cell was in its ``stop_at`` cells (not solved,
+            nothing counted), else ``None``.
+    """
+
+    cells: list[int]
+    actions: list[int]
+    ends: list[int]
+    failed: int | None
+    stopped: int | None
+
+
+def _mask(a: np.ndarray) -> np.ndarray:
+    """``a`` as a contiguous bool array (no copy when it is one)."""
+    if a.dtype != np.bool_ or not a.flags.c_contiguous:
+        return np.ascontiguousarray(a, dtype=np.bool_)
+    return a
+
+
+def _ids(a: np.ndarray) -> np.ndarray:
+    """``a`` as a contiguous int64 array (no copy when it is one)."""
+    if a.dtype != np.int64 or not a.flags.c_contiguous:
+        return np.ascontiguousarray(a, dtype=np.int64)
+    return a
 
 
 _NO_POLICY: np.ndarray = np.zeros(0, dtype=np.int32)
@@ -119,16 +145,11 @@ class Solver:
     def __init__(self, settings: SolverSettings, stats: PlanStats) -> None:
         self.settings = settings
         self.stats = stats
-        self._objective, self._options = _core_options(settings.objective)
-        self._paper = settings.objective == "paper"
-        # What _core.reach takes: the keyword arguments above, the paper's rewards.
-        self._paper_rewards = (
-            (PAPER_GOAL_REWARD, PAPER_STAY_REWARD, PAPER_FAIL_REWARD) if self._paper else None
-        )
-        self._gamma = float(self._options.get("gamma", PAPER_GAMMA))
-        self._tol = float(self._options["tol"])
-        self._max_sweeps = int(self._options["max_sweeps"])
-        self._cap = settings.max_plan_steps
+        self._objective = str(settings.objective)
+        # A plan never takes more steps than the model has states (the core caps it
+        # there): any larger cap acts as that, so it is clamped to the core's range.
+        cap = settings.max_plan_steps
+        self._cap = None if cap is None else min(int(cap), sys.maxsize)
         #: The policy of the latest solve with ``policy=True`` (one action index per state,
         #: -1 where none); empty after a solve without it.
         self.last_policy: np.ndarray = _NO_POLICY
@@ -137,7 +158,7 @@ class Solver:
 
     def reach(
         self,
-        mdp: Any,
+        mdp: MDP,
         target: np.ndarray,
         avoid: np.ndarray,
         start: int,
@@ -164,47 +185,85 @@ class Solver:
         if not nonempty and not target.any():
             self.last_start_value = float("inf")
             return None  # nothing to reach: no solve needed
-        if target.dtype != np.bool_ or not target.flags.c_contiguous:
-            target = np.ascontiguousarray(target, dtype=np.bool_)
-        if avoid.dtype != np.bool_ or not avoid.flags.c_contiguous:
-            avoid = np.ascontiguousarray(avoid, dtype=np.bool_)
-        # A plan never takes more steps than the MDP has states (the core caps it there
-        # too); capping here keeps any integer the caller gave within the core's range.
-        n_states = int(mdp.n_states)
-        cap = n_states if self._cap is None else min(int(self._cap), n_states)
-        cap = max(1, cap)
         t0 = perf_counter()
-        raw = _core.reach(
+        r = _core.reach(
             mdp._core,
-            target,
-            avoid,
+            _mask(target),
+            _mask(avoid),
             start,
-            paper=self._paper_rewards,
-            gamma=self._gamma,
-            tol=self._tol,
-            max_sweeps=self._max_sweeps,
-            max_plan_steps=cap,
+            self._objective,
+            max_plan_steps=self._cap,
             want_policy=policy,
         )
-        value, sweeps, backups, backups_paper, converged, n_cons, plan, pol = raw
-        stats = self.stats
-        seconds = stats.seconds
-        seconds["solve"] = seconds.get("solve", 0.0) + (perf_counter() - t0)
-        stats.solves += 1
-        stats.sweeps += sweeps
-        stats.backups += backups
-        stats.backups_paper += backups_paper
-        sizes = stats.sizes
-        sizes["considered_states"] = sizes.get("considered_states", 0) + n_cons
-        if not converged:
-            stats.converged = False
-        self.last_policy = _NO_POLICY if pol is None else pol
-        self.last_start_value = value
+        self._count(perf_counter() - t0, 1, r.sweeps, r.backups, r.backups_paper, r.n_considered)
+        if not r.converged:
+            self.stats.converged = False
+        self.last_policy = _NO_POLICY if r.policy is None else r.policy
+        self.last_start_value = r.value
         # The extracted execution stops at target *or* avoid states; only a target counts
         # (with the paper's rewards a trapped greedy policy walks into an avoid state).
-        if plan is None:
+        states = r.states
+        if not r.reached or not target[states[-1]]:
             return None
-        path, actions, reached = plan
-        if not reached or not target[path[-1]]:
-            return None
-        return Reach(path, actions, value)
+        return Reach(states, r.actions, r.value)
+
+    def reach_chain(
+        self,
+        hops: Sequence[Hop],
+        start: int,
+        *,
+        stop_at: Sequence[NDArray[np.int64] | None] | None = None,
+    ) -> Chain:
+        """Solve a chain of hops in one call into the core.
+
+        Hop 0 starts at world cell ``start``; hop ``i + 1`` starts at the world cell where
+        hop ``i`` ended (its local state is found in hop ``i + 1``'s ``cells``). Each hop
+        is what :meth:`reach` on ``(hop.mdp, hop.goal, hop.avoid, local start)`` gives, and
+        the stats are counted as that sequence of :meth:`reach` calls counts them (an empty
+        goal fails its hop without a solve); a failed hop ends the chain.
+
+        Args:
+            hops: the hops, in order.
+            start: the world cell where the chain starts.
+            stop_at: optional, per hop, world cells at which the hop must not be solved
+                (e.g. starts whose answer the caller has memoised): the chain then ends
+                with ``stopped`` set to that hop.
+
+        Returns:
+            The concatenated plan, the end of each solved hop, and which hop failed or
+            stopped the chain.
+
+        Raises:
+            InvalidArgumentError: a hop's arrays do not match its model, a hop's start cell
+                is not in its ``cells`` (the message names the hop and the cell), or
+                ``stop_at`` has not one entry per hop.
+        """
+        raw_hops = [(h.mdp._core, _mask(h.goal), _mask(h.avoid), _ids(h.cells)) for h in hops]
+        stops = None if stop_at is None else [None if a is None else _ids(a) for a in stop_at]
+        t0 = perf_counter()
+        c = _core.reach_chain(
+            raw_hops, int(start), self._objective, stop_at=stops, max_plan_steps=self._cap
+        )
+        self._count(
+            perf_counter() - t0, c.solves, c.sweeps, c.backups, c.backups_paper, c.n_considered
+        )
+        if not c.converged:
+            self.stats.converged = False
+        self.last_policy = _NO_POLICY
+        if c.solves:
+            self.last_start_value = c.last_value
+        return Chain(c.cells, c.actions, c.ends, c.failed, c.stopped)
+
+    def _count(
+        self, seconds: float, solves: int, sweeps: int, backups: int, paper: int, considered: int
+    ) -> None:
+        """Adds one core call's counts to the stats."""
+        stats = self.stats
+        times = stats.seconds
+        times["solve"] = times.get("solve", 0.0) + seconds
+        stats.solves += solves
+        stats.sweeps += sweeps
+        stats.backups += backups
+        stats.backups_paper += paper
+        sizes = stats.sizes
+        sizes["considered_states"] = sizes.get("considered_states", 0) + considered

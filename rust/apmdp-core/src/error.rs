@@ -243,9 +243,47 @@ pub enum SolveError {
         /// Its second position.
         second: usize,
     },
+    /// A chained solve starts at a cell its hop's cell map does not hold.
+    #[error("its start cell {cell} (where the previous hop ended) is not in its cell map")]
+    NotInCells {
+        /// The world cell.
+        cell: i64,
+    },
+    /// An error of one item of a list argument (a hop of a chain, an edge of a path).
+    #[error("{what} {index}: {source}")]
+    Item {
+        /// What the items are ("hop", "edge").
+        what: &'static str,
+        /// The item's position in the list.
+        index: usize,
+        /// The item's error.
+        source: Box<SolveError>,
+    },
     /// The caller's stop flag was raised (see [`crate::stop`]).
     #[error("interrupted: the caller's stop flag was raised")]
     Interrupted,
+}
+
+impl SolveError {
+    /// This error as one of item `index` of a list of `what` (an interruption stays one).
+    pub fn at(self, what: &'static str, index: usize) -> Self {
+        match self {
+            SolveError::Interrupted => SolveError::Interrupted,
+            source => SolveError::Item {
+                what,
+                index,
+                source: Box::new(source),
+            },
+        }
+    }
+
+    /// The error itself, below any [`SolveError::Item`] wrapping.
+    pub fn innermost(&self) -> &SolveError {
+        match self {
+            SolveError::Item { source, .. } => source.innermost(),
+            other => other,
+        }
+    }
 }
 
 impl From<Interrupted> for SolveError {

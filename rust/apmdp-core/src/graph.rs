@@ -4,8 +4,9 @@
 //! Each takes the caller's stop flag (see [`crate::stop`]) and fails with [`Interrupted`]
 //! once it is raised.
 
+use crate::error::SolveError;
 use crate::mdp::Mdp;
-use crate::stop::{copied, filled, Interrupted, Poller};
+use crate::stop::{collect, copied, filled, Interrupted, Poller};
 
 /// States reachable from `start` through non-terminal states (terminal states are included
 /// but not expanded), in breadth-first discovery order. Successors are visited row by row
@@ -119,6 +120,64 @@ pub(crate) fn backward(
         via,
         dist,
     })
+}
+
+/// Backward along a path of edges `(goal, stay)`: per position `i` the states from which
+/// edges `i, i + 1, ...` can all be taken in turn (graph reachability, no value iteration).
+///
+/// `out[edges.len()]` holds every state. For edge `i`, `W_i` is
+/// [`backward_reachable`]`(goal_i & out[i + 1], stay_i)` (the states reaching a goal state
+/// that is completable onward, moving through stay states), and `out[i]` holds the states
+/// with a successor in `W_i` (the state itself was already read: the next one must be in
+/// `W_i`). Every mask must have one entry per state.
+///
+/// ```
+/// use apmdp_core::{completable, Mdp};
+/// // A corridor 0 - 1 - 2 - 3 (actions left, right).
+/// let succ: Vec<i64> = (0..4i64).flat_map(|s| [(s - 1).max(0), (s + 1).min(3)]).collect();
+/// let mdp = Mdp::from_successors(2, &succ, None).unwrap();
+/// let (goal, stay) = ([false, false, false, true], [false, true, true, false]);
+/// let out = completable(&mdp, &[(&goal, &stay)], &|| false).unwrap();
+/// assert_eq!(out[0], vec![true, true, true, true]); // every state moves into 1, 2 or 3
+/// assert_eq!(out[1], vec![true; 4]);
+/// let out = completable(&mdp, &[(&goal, &[false; 4])], &|| false).unwrap();
+/// assert_eq!(out[0], vec![false, false, true, true]);
+/// ```
+pub fn completable(
+    mdp: &Mdp,
+    edges: &[(&[bool], &[bool])],
+    stop: &dyn Fn() -> bool,
+) -> Result<Vec<Vec<bool>>, SolveError> {
+    let n = mdp.n_states();
+    for (i, (goal, stay)) in edges.iter().enumerate() {
+        for (field, m) in [("goal", goal), ("stay", stay)] {
+            if m.len() != n {
+                let e = SolveError::Length {
+                    field,
+                    got: m.len(),
+                    expected: n,
+                };
+                return Err(e.at("edge", i));
+            }
+        }
+    }
+    let poll = Poller::new(stop);
+    let mut out = vec![filled(n, true, &poll)?];
+    for (goal, stay) in edges.iter().rev() {
+        let onward = &out[out.len() - 1];
+        let target = collect(n, &poll, |s| goal[s] && onward[s])?;
+        let w = backward(mdp, &target, stay, &poll)?.seen;
+        let mut pre = filled(n, false, &poll)?;
+        for (s, p) in pre.iter_mut().enumerate() {
+            poll.at(s)?;
+            for r in mdp.rows(s) {
+                mdp.for_each_successor(r, |t, _| *p |= w[t]);
+            }
+        }
+        out.push(pre);
+    }
+    out.reverse();
+    Ok(out)
 }
 
 /// Scans of per-state arrays poll once per block of this many states.

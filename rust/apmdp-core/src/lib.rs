@@ -18,6 +18,7 @@
 //! assert_eq!(sol.plan.unwrap().states, vec![0, 1, 2, 3]);
 //! ```
 
+pub mod chain;
 pub mod error;
 pub mod graph;
 pub mod mdp;
@@ -26,13 +27,17 @@ pub mod product;
 pub mod stop;
 pub mod vi;
 
+pub use chain::{solve_chain, ChainEnd, ChainSolution, Hop};
 pub use error::{ModelError, SolveError};
+pub use graph::completable;
 pub use mdp::{Mdp, Transitions};
 pub use plan::{extract_plan, extract_plan_with_stop, Plan};
 pub use product::{build_product, Automaton, Product};
 pub use stop::{Interrupted, POLL_EVERY};
 pub use vi::{
-    solve, Init, Method, Objective, Options, Order, Problem, Solution, Status, MAX_THREADS,
+    solve, Init, Method, Objective, ObjectiveKind, Options, Order, Problem, Solution, Status,
+    DEFAULT_MAX_SWEEPS, DEFAULT_TOL, MAX_THREADS, PAPER_FAIL_REWARD, PAPER_GAMMA,
+    PAPER_GOAL_REWARD, PAPER_MAX_SWEEPS, PAPER_STAY_REWARD, PAPER_TOL,
 };
 
 /// The crate version.

@@ -323,19 +323,20 @@ impl Mdp {
 
     /// Builds a deterministic MDP from a successor table in row-major order: row
     /// `s * n_actions + a` moves to `succ[row]` with probability 1.
-    pub fn from_successors(
+    pub fn from_successors<I: Copy + Into<i64>>(
         n_actions: usize,
-        succ: &[i64],
+        succ: &[I],
         cost: Option<&[f64]>,
     ) -> Result<Self, ModelError> {
         Self::from_successors_with_stop(n_actions, succ, cost, &|| false)
     }
 
     /// [`Mdp::from_successors`], polling `stop` (see [`crate::stop`]): fails with
-    /// [`ModelError::Interrupted`] once it returns true.
-    pub fn from_successors_with_stop(
+    /// [`ModelError::Interrupted`] once it returns true. The table may hold any integer
+    /// type that widens to `i64` (a 32-bit table is read in place).
+    pub fn from_successors_with_stop<I: Copy + Into<i64>>(
         n_actions: usize,
-        succ: &[i64],
+        succ: &[I],
         cost: Option<&[f64]>,
         stop: &dyn Fn() -> bool,
     ) -> Result<Self, ModelError> {
@@ -368,6 +369,7 @@ impl Mdp {
         let mut out = Vec::with_capacity(succ.len());
         for (i, &t) in succ.iter().enumerate() {
             poll.tick(1)?;
+            let t: i64 = t.into();
             if t < 0 || t as usize >= n_states {
                 return Err(ModelError::SuccessorOutOfRange {
                     row: i,

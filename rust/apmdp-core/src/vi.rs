@@ -15,6 +15,23 @@ use crate::stop::{collect, copied, filled, in_blocks, Interrupted, Poller, POLL_
 /// Most worker threads a solve accepts (`Options::n_threads`).
 pub const MAX_THREADS: usize = 1024;
 
+/// The paper's discount factor (objective [`Objective::Paper`]).
+pub const PAPER_GAMMA: f64 = 0.99;
+/// The paper's reward on entering a target state.
+pub const PAPER_GOAL_REWARD: f64 = 100.0;
+/// The paper's reward on entering any other state (a step that is neither goal nor failure).
+pub const PAPER_STAY_REWARD: f64 = -1.0;
+/// The paper's reward on entering an avoid state.
+pub const PAPER_FAIL_REWARD: f64 = -100.0;
+/// The paper's tolerance (max |dV| of a sweep).
+pub const PAPER_TOL: f64 = 1e-4;
+/// The paper's sweep cap.
+pub const PAPER_MAX_SWEEPS: u64 = 50;
+/// Default tolerance of every other objective.
+pub const DEFAULT_TOL: f64 = 1e-10;
+/// Default sweep cap of every other objective.
+pub const DEFAULT_MAX_SWEEPS: u64 = 1_000_000;
+
 /// What to optimise.
 #[derive(Debug, Clone, Copy)]
 pub enum Objective<'a> {
@@ -35,14 +52,98 @@ pub enum Objective<'a> {
         /// Reward on arriving in each state (default 0).
         arrival_reward: Option<&'a [f64]>,
     },
+    /// The paper's discounted reward, computed from the masks: [`Objective::Discounted`]
+    /// with gamma [`PAPER_GAMMA`], no row reward and arrival rewards
+    /// [`PAPER_GOAL_REWARD`] on target states, [`PAPER_FAIL_REWARD`] on avoid states and
+    /// [`PAPER_STAY_REWARD`] elsewhere; [`Order::Auto`] means BFS from the start (index
+    /// order without one). Use it with [`Options::for_objective`] (tolerance
+    /// [`PAPER_TOL`], at most [`PAPER_MAX_SWEEPS`] sweeps, Gauss-Seidel from V0 = 0).
+    ///
+    /// ```
+    /// use apmdp_core::{solve, Mdp, Objective, ObjectiveKind, Options, Problem};
+    /// let mdp = Mdp::from_successors(1, &[1, 2, 2], None).unwrap();
+    /// let target = [false, false, true];
+    /// let problem = Problem { target: Some(&target), avoid: None, start: Some(0) };
+    /// let opts = Options::for_objective(ObjectiveKind::Paper);
+    /// let sol = solve(&mdp, Objective::Paper, &problem, &opts, &|| false).unwrap();
+    /// assert_eq!(sol.values[1], 100.0);
+    /// assert_eq!(sol.values[0], -1.0 + 0.99 * 100.0);
+    /// ```
+    Paper,
 }
 
 impl Objective<'_> {
-    fn name(&self) -> &'static str {
+    /// Its name in the one vocabulary of every layer (see [`ObjectiveKind`]).
+    pub fn name(&self) -> &'static str {
+        self.kind().name()
+    }
+
+    /// Which objective this is, without its arrays.
+    pub fn kind(&self) -> ObjectiveKind {
         match self {
-            Objective::MinCost => "min-cost",
-            Objective::MaxProb => "max-prob",
-            Objective::Discounted { .. } => "discounted",
+            Objective::MinCost => ObjectiveKind::Steps,
+            Objective::MaxProb => ObjectiveKind::Reach,
+            Objective::Discounted { .. } => ObjectiveKind::Discounted,
+            Objective::Paper => ObjectiveKind::Paper,
+        }
+    }
+}
+
+/// The objectives by name: the one vocabulary shared by the core, the binding,
+/// `apmdp.solve` and the planners (which take [`ObjectiveKind::PLANNER`]).
+///
+/// ```
+/// use apmdp_core::ObjectiveKind;
+/// assert_eq!(ObjectiveKind::from_name("paper"), Some(ObjectiveKind::Paper));
+/// assert_eq!(ObjectiveKind::Steps.name(), "steps");
+/// assert_eq!(ObjectiveKind::from_name("min-cost"), None);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ObjectiveKind {
+    /// [`Objective::MinCost`]: minimum expected number of actions (or cost).
+    Steps,
+    /// [`Objective::MaxProb`]: maximum probability of reaching the target.
+    Reach,
+    /// [`Objective::Discounted`]: expected discounted reward with given rewards.
+    Discounted,
+    /// [`Objective::Paper`]: the paper's discounted reward and settings.
+    Paper,
+}
+
+impl ObjectiveKind {
+    /// Every objective, in documentation order.
+    pub const ALL: [ObjectiveKind; 4] = [
+        ObjectiveKind::Steps,
+        ObjectiveKind::Reach,
+        ObjectiveKind::Discounted,
+        ObjectiveKind::Paper,
+    ];
+    /// The objectives the planners take (their rewards need no per-state input).
+    pub const PLANNER: [ObjectiveKind; 2] = [ObjectiveKind::Steps, ObjectiveKind::Paper];
+
+    /// Its name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ObjectiveKind::Steps => "steps",
+            ObjectiveKind::Reach => "reach",
+            ObjectiveKind::Discounted => "discounted",
+            ObjectiveKind::Paper => "paper",
+        }
+    }
+
+    /// The objective of a name, `None` for an unknown one.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// The objective itself, for the kinds that need no arrays (`None` for
+    /// [`ObjectiveKind::Discounted`], whose rewards the caller gives).
+    pub fn objective(self) -> Option<Objective<'static>> {
+        match self {
+            ObjectiveKind::Steps => Some(Objective::MinCost),
+            ObjectiveKind::Reach => Some(Objective::MaxProb),
+            ObjectiveKind::Discounted => None,
+            ObjectiveKind::Paper => Some(Objective::Paper),
         }
     }
 }
@@ -134,8 +235,8 @@ pub struct Options<'a> {
 impl Default for Options<'_> {
     fn default() -> Self {
         Options {
-            tol: 1e-10,
-            max_sweeps: 1_000_000,
+            tol: DEFAULT_TOL,
+            max_sweeps: DEFAULT_MAX_SWEEPS,
             method: Method::GaussSeidel,
             order: Order::Auto,
             init: Init::Auto,
@@ -144,6 +245,36 @@ impl Default for Options<'_> {
             time_limit: None,
             max_plan_steps: 100,
             reorder_threshold: 1 << 16,
+        }
+    }
+}
+
+impl Options<'_> {
+    /// The defaults of an objective (those of `apmdp.solve`): [`Options::default`], with the
+    /// paper's tolerance and sweep cap for [`ObjectiveKind::Paper`].
+    ///
+    /// ```
+    /// use apmdp_core::{ObjectiveKind, Options, PAPER_MAX_SWEEPS};
+    /// assert_eq!(Options::for_objective(ObjectiveKind::Paper).max_sweeps, PAPER_MAX_SWEEPS);
+    /// assert_eq!(Options::for_objective(ObjectiveKind::Steps).tol, 1e-10);
+    /// ```
+    pub fn for_objective(kind: ObjectiveKind) -> Self {
+        match kind {
+            ObjectiveKind::Paper => Options {
+                tol: PAPER_TOL,
+                max_sweeps: PAPER_MAX_SWEEPS,
+                ..Options::default()
+            },
+            _ => Options::default(),
+        }
+    }
+
+    /// The planners' options: [`Options::for_objective`], with plans never capped below the
+    /// model's size (a plan never needs more steps than there are states).
+    pub fn planner(kind: ObjectiveKind) -> Self {
+        Options {
+            max_plan_steps: usize::MAX,
+            ..Options::for_objective(kind)
         }
     }
 }
@@ -910,11 +1041,53 @@ pub fn solve(
     opts: &Options<'_>,
     stop: &dyn Fn() -> bool,
 ) -> Result<Solution, SolveError> {
-    let t0 = Instant::now();
-    let poll = Poller::new(stop);
+    solve_polled(mdp, objective, problem, opts, &Poller::new(stop))
+}
+
+/// The paper's arrival rewards of `n` states from the masks (target over avoid).
+fn paper_arrival(
+    target: Option<&[bool]>,
+    avoid: Option<&[bool]>,
+    n: usize,
+    poll: &Poller<'_>,
+) -> Result<Vec<f64>, Interrupted> {
+    collect(n, poll, |s| {
+        if target.is_some_and(|t| t[s]) {
+            PAPER_GOAL_REWARD
+        } else if avoid.is_some_and(|a| a[s]) {
+            PAPER_FAIL_REWARD
+        } else {
+            PAPER_STAY_REWARD
+        }
+    })
+}
+
+/// [`solve`] with the call's poller.
+pub(crate) fn solve_polled(
+    mdp: &Mdp,
+    objective: Objective<'_>,
+    problem: &Problem<'_>,
+    opts: &Options<'_>,
+    poll: &Poller<'_>,
+) -> Result<Solution, SolveError> {
     let n = mdp.n_states();
     check_len("target", problem.target, n)?;
     check_len("avoid", problem.avoid, n)?;
+    if let Objective::Paper = objective {
+        let arrival = paper_arrival(problem.target, problem.avoid, n, poll)?;
+        let order = match opts.order {
+            Order::Auto if problem.start.is_some() => Order::Bfs,
+            Order::Auto => Order::Index,
+            other => other,
+        };
+        let disc = Objective::Discounted {
+            gamma: PAPER_GAMMA,
+            row_reward: None,
+            arrival_reward: Some(&arrival),
+        };
+        return solve_polled(mdp, disc, problem, &Options { order, ..*opts }, poll);
+    }
+    let t0 = Instant::now();
     if let Some(s) = problem.start {
         if s >= n {
             return Err(SolveError::OutOfRange {
@@ -963,8 +1136,8 @@ pub fn solve(
     };
     let needs_target = !matches!(objective, Objective::Discounted { .. });
     let target: Vec<bool> = match problem.target {
-        Some(t) => copied(t, &poll)?,
-        None => filled(n, false, &poll)?,
+        Some(t) => copied(t, poll)?,
+        None => filled(n, false, poll)?,
     };
     let has_target = target.iter().any(|&b| b);
     if needs_target && !has_target {
@@ -972,7 +1145,7 @@ pub fn solve(
             objective: objective.name(),
         });
     }
-    let mut terminal = copied(&target, &poll)?;
+    let mut terminal = copied(&target, poll)?;
     if let Some(a) = problem.avoid {
         for (t, &x) in terminal.iter_mut().zip(a) {
             *t |= x;
@@ -1003,25 +1176,26 @@ pub fn solve(
             check_len("arrival_reward", arrival_reward, n)?;
             check_finite("arrival_reward", arrival_reward)?;
         }
-        Objective::MaxProb => {}
+        // (Paper was resolved to Discounted above.)
+        Objective::MaxProb | Objective::Paper => {}
     }
 
     // Scope: reachable from the start through non-terminal states, or everything.
     let (scope, start_order) = match problem.start {
         Some(s0) => {
-            let (m, o) = forward(mdp, s0, &terminal, &poll)?;
+            let (m, o) = forward(mdp, s0, &terminal, poll)?;
             (m, Some(o))
         }
-        None => (filled(n, true, &poll)?, None),
+        None => (filled(n, true, poll)?, None),
     };
     let n_considered = start_order.as_ref().map_or(n, |o| o.len());
 
-    let mut values = filled(n, f64::NAN, &poll)?;
-    let mut update = filled(n, false, &poll)?;
+    let mut values = filled(n, f64::NAN, poll)?;
+    let mut update = filled(n, false, poll)?;
     let mut back_order: Option<Vec<u32>> = None;
     let mut attractor: Option<Vec<u32>> = None;
     match objective {
-        Objective::Discounted { .. } => {
+        Objective::Discounted { .. } | Objective::Paper => {
             for s in 0..n {
                 poll.at(s)?;
                 if scope[s] {
@@ -1034,14 +1208,14 @@ pub fn solve(
                 }
             }
             if has_target {
-                let allowed = collect(n, &poll, |s| scope[s] && !terminal[s])?;
-                back_order = Some(backward(mdp, &target, &allowed, &poll)?.order);
+                let allowed = collect(n, poll, |s| scope[s] && !terminal[s])?;
+                back_order = Some(backward(mdp, &target, &allowed, poll)?.order);
             }
         }
         Objective::MinCost | Objective::MaxProb => {
-            let allowed = collect(n, &poll, |s| scope[s] && !terminal[s])?;
-            let b = backward(mdp, &target, &allowed, &poll)?;
-            let p1_strat = prob1(mdp, &target, &b.seen, &b.via, &poll)?;
+            let allowed = collect(n, poll, |s| scope[s] && !terminal[s])?;
+            let b = backward(mdp, &target, &allowed, poll)?;
+            let p1_strat = prob1(mdp, &target, &b.seen, &b.via, poll)?;
             let p1: &[bool] = match &p1_strat {
                 Some((p1, _)) => p1,
                 None => &b.seen,
@@ -1088,15 +1262,11 @@ pub fn solve(
             n_updated,
             start_order.as_deref(),
             back_order.as_deref(),
-            &poll,
+            poll,
         )?,
-        Method::Jacobi => jacobi_order(
-            opts.order,
-            &update,
-            n_updated,
-            start_order.as_deref(),
-            &poll,
-        )?,
+        Method::Jacobi => {
+            jacobi_order(opts.order, &update, n_updated, start_order.as_deref(), poll)?
+        }
     };
     let par = if opts.method == Method::Jacobi && n_updated >= opts.parallel_threshold {
         parallelism(opts.n_threads, n_updated)
@@ -1108,7 +1278,7 @@ pub fn solve(
         max_sweeps: opts.max_sweeps,
         method: opts.method,
         par: &par,
-        poll: &poll,
+        poll,
         // A limit too large for the clock is no limit.
         deadline: opts.time_limit.and_then(|l| t0.checked_add(l)),
     };
@@ -1130,7 +1300,7 @@ pub fn solve(
             match objective {
                 Objective::MinCost => iterate(tr, &MinCostB { cost: $cost }, $order, $values, &ctl),
                 Objective::MaxProb => iterate(tr, &MaxProbB, $order, $values, &ctl),
-                Objective::Discounted { .. } => iterate(
+                Objective::Discounted { .. } | Objective::Paper => iterate(
                     tr,
                     &DiscB {
                         gamma,
@@ -1150,8 +1320,8 @@ pub fn solve(
     let run = if use_local {
         // Gauss-Seidel in a scattered order: solve a copy renumbered in sweep order, so that
         // every sweep streams through memory (and neighbours in the order sit close).
-        let mut local = Local::new(mdp, &order, &values, mdp.cost(), row_reward, arrival, &poll)?;
-        let ident: Vec<u32> = collect(order.len(), &poll, |i| i as u32)?;
+        let mut local = Local::new(mdp, &order, &values, mdp.cost(), row_reward, arrival, poll)?;
+        let ident: Vec<u32> = collect(order.len(), poll, |i| i as u32)?;
         let run = {
             let (cost, rr, arr) = (
                 local.cost.as_deref(),
@@ -1239,7 +1409,7 @@ pub fn solve(
         }?
     };
     let (sweeps, residual, status) = (run.sweeps, run.residual, run.status);
-    let mut policy = filled(n, -1i32, &poll)?;
+    let mut policy = filled(n, -1i32, poll)?;
     for (i, &s) in order.iter().enumerate() {
         poll.at(i)?;
         policy[s as usize] = run.policy[i];
@@ -1253,7 +1423,7 @@ pub fn solve(
             &strat,
             &mut policy,
             opts.tol,
-            &poll,
+            poll,
         )?;
     }
     let plan = match problem.start {
@@ -1263,7 +1433,7 @@ pub fn solve(
             s0,
             &terminal,
             opts.max_plan_steps,
-            &poll,
+            poll,
         )?),
         None => None,
     };

@@ -2,7 +2,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use apmdp_core::{
-    build_product, solve, Automaton, Mdp, Method, Objective, Options, Problem, Status,
+    build_product, completable, graph::backward_reachable, solve, solve_chain, Automaton, ChainEnd,
+    Hop, Mdp, Method, Objective, ObjectiveKind, Options, Problem, Status,
 };
 use proptest::prelude::*;
 
@@ -149,6 +150,84 @@ proptest! {
         } else {
             prop_assert!(!plan.reached);
             prop_assert!(plan.actions.is_empty());
+        }
+    }
+
+    #[test]
+    fn chain_is_the_sequence_of_single_solves(
+        (sp, rp, col, prob, _t) in random_mdp(),
+        masks in prop::collection::vec((prop::collection::vec(any::<bool>(), 8), prop::collection::vec(0u8..4, 8)), 0..5),
+        s0 in 0usize..8,
+        paper in any::<bool>(),
+    ) {
+        let mdp = Mdp::from_csr(&sp, &rp, &col, &prob, None).unwrap();
+        let n = mdp.n_states();
+        let s0 = s0 % n;
+        // Per hop: a goal mask, an avoid mask (a quarter of the rest) and a cell map (identity
+        // or reversed, over world cells 100..100 + n).
+        let hops_data: Vec<(Vec<bool>, Vec<bool>, Vec<i64>)> = masks.iter().enumerate().map(|(i, (g, a))| {
+            let goal: Vec<bool> = g[..n].to_vec();
+            let avoid: Vec<bool> = (0..n).map(|s| !goal[s] && a[s] == 0).collect();
+            let cells: Vec<i64> = (0..n).map(|s| 100 + if i % 2 == 0 { s } else { n - 1 - s } as i64).collect();
+            (goal, avoid, cells)
+        }).collect();
+        let hops: Vec<Hop<'_>> = hops_data.iter().map(|(g, a, c)| Hop { mdp: &mdp, goal: g, avoid: a, cells: c, stop_at: &[] }).collect();
+        let (obj, kind) = if paper { (Objective::Paper, ObjectiveKind::Paper) } else { (Objective::MinCost, ObjectiveKind::Steps) };
+        let opts = Options::planner(kind);
+        let start_cell = hops_data.first().map_or(100 + s0 as i64, |h| h.2[s0]);
+        let chain = solve_chain(&hops, start_cell, obj, &opts, &|| false).unwrap();
+        // The same hops one solve at a time.
+        let (mut cells, mut actions, mut ends) = (vec![start_cell], vec![], vec![]);
+        let (mut solves, mut sweeps, mut backups, mut paper_b, mut considered) = (0u64, 0u64, 0u64, 0u64, 0u64);
+        let mut end = ChainEnd::Done;
+        for (i, (g, a, c)) in hops_data.iter().enumerate() {
+            let at = *cells.last().unwrap();
+            let local = c.iter().position(|&x| x == at).unwrap();
+            if !g.iter().any(|&x| x) {
+                end = ChainEnd::Failed(i);
+                break;
+            }
+            let p = Problem { target: Some(g), avoid: Some(a), start: Some(local) };
+            let sol = solve(&mdp, obj, &p, &opts, &|| false).unwrap();
+            solves += 1;
+            sweeps += sol.sweeps;
+            backups += sol.backups;
+            paper_b += sol.backups_paper;
+            considered += sol.n_considered as u64;
+            let plan = sol.plan.unwrap();
+            if !plan.reached || !g[*plan.states.last().unwrap()] {
+                end = ChainEnd::Failed(i);
+                break;
+            }
+            cells.extend(plan.states[1..].iter().map(|&s| c[s]));
+            actions.extend(plan.actions);
+            ends.push(cells.len() - 1);
+        }
+        prop_assert_eq!(chain.end, end);
+        prop_assert_eq!(&chain.cells, &cells);
+        prop_assert_eq!(&chain.actions, &actions);
+        prop_assert_eq!(&chain.ends, &ends);
+        prop_assert_eq!((chain.solves, chain.sweeps, chain.backups, chain.backups_paper, chain.considered), (solves, sweeps, backups, paper_b, considered));
+    }
+
+    #[test]
+    fn completable_is_backward_reachability_then_one_step((sp, rp, col, prob, target) in random_mdp(), stay in prop::collection::vec(any::<bool>(), 8)) {
+        let mdp = Mdp::from_csr(&sp, &rp, &col, &prob, None).unwrap();
+        let n = mdp.n_states();
+        let stay = &stay[..n];
+        let out = completable(&mdp, &[(&target, stay), (&target, stay)], &|| false).unwrap();
+        prop_assert_eq!(out.len(), 3);
+        prop_assert!(out[2].iter().all(|&b| b));
+        for i in [1usize, 0] {
+            let goal: Vec<bool> = (0..n).map(|s| target[s] && out[i + 1][s]).collect();
+            let w = backward_reachable(&mdp, &goal, stay, &|| false).unwrap().seen;
+            for s in 0..n {
+                let mut any = false;
+                for r in mdp.rows(s) {
+                    mdp.for_each_successor(r, |t, _| any |= w[t]);
+                }
+                prop_assert_eq!(out[i][s], any);
+            }
         }
     }
 

@@ -28,7 +28,7 @@ pub fn model_error(py: Python<'_>, e: apmdp_core::ModelError) -> PyErr {
 /// `InvalidArgumentError(e)` (`InvalidModelError` for costs the objective cannot use,
 /// `KeyboardInterrupt` when the stop flag ended the call).
 pub fn solve_error(py: Python<'_>, e: apmdp_core::SolveError) -> PyErr {
-    let cls = match e {
+    let cls = match e.innermost() {
         apmdp_core::SolveError::Interrupted => return PyKeyboardInterrupt::new_err(e.to_string()),
         apmdp_core::SolveError::NonPositiveCost { .. } => "InvalidModelError",
         _ => "InvalidArgumentError",

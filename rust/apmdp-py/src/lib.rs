@@ -18,6 +18,24 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(solve::solve, m)?)?;
     m.add_function(wrap_pyfunction!(solve::extract_plan, m)?)?;
     m.add_function(wrap_pyfunction!(solve::reach, m)?)?;
+    m.add_function(wrap_pyfunction!(solve::reach_chain, m)?)?;
+    m.add_function(wrap_pyfunction!(solve::options, m)?)?;
+    m.add_class::<solve::PyOptions>()?;
+    m.add_class::<solve::PySolution>()?;
+    m.add_class::<solve::PyReach>()?;
+    m.add_class::<solve::PyChain>()?;
+    let names = |kinds: &[apmdp_core::ObjectiveKind]| -> Vec<&'static str> {
+        kinds.iter().map(|k| k.name()).collect()
+    };
+    let all = pyo3::types::PyTuple::new(m.py(), names(&apmdp_core::ObjectiveKind::ALL))?;
+    let planner = pyo3::types::PyTuple::new(m.py(), names(&apmdp_core::ObjectiveKind::PLANNER))?;
+    m.add("OBJECTIVES", all)?;
+    m.add("PLANNER_OBJECTIVES", planner)?;
+    m.add("PAPER_GAMMA", apmdp_core::PAPER_GAMMA)?;
+    m.add("PAPER_GOAL_REWARD", apmdp_core::PAPER_GOAL_REWARD)?;
+    m.add("PAPER_STAY_REWARD", apmdp_core::PAPER_STAY_REWARD)?;
+    m.add("PAPER_FAIL_REWARD", apmdp_core::PAPER_FAIL_REWARD)?;
+    m.add("MAX_THREADS", apmdp_core::MAX_THREADS)?;
     m.add_function(wrap_pyfunction!(product::build_product, m)?)?;
     m.add_function(wrap_pyfunction!(interrupt::set_poll_hook, m)?)?;
     Ok(())
