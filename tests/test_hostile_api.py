@@ -106,6 +106,18 @@ def test_plan_task_message_is_bounded(e1: World) -> None:
     assert len(str(info.value)) < 400
 
 
+def test_task_refuses_what_is_not_a_world_or_a_task(e1: World) -> None:
+    with pytest.raises(InvalidArgumentError, match=r"world is a str 'e1'.*worlds\.get\('e1'\)"):
+        apmdp.task("e1", TASK)  # type: ignore[arg-type]
+    with pytest.raises(InvalidArgumentError, match=r"a task is LTL text.*int 5"):
+        apmdp.task(e1, 5)  # type: ignore[arg-type]
+    task = apmdp.task(e1, TASK)
+    for bad in (-1, 10**30, 2.0, "1", False, np.int64(task.n_states)):
+        with pytest.raises(InvalidArgumentError, match="start_state is"):
+            apmdp.plan(e1, task, start_state=bad)  # type: ignore[arg-type]
+    assert apmdp.plan(e1, task, start_state=np.int64(task.q_after(e1.start_index))).solved
+
+
 @pytest.mark.parametrize(
     ("option", "value", "shown"),
     [

@@ -10,11 +10,9 @@ import numpy as np
 from apmdp.env.world import World
 from apmdp.errors import (
     AutomatonTooLargeError,
-    InvalidArgumentError,
     PlanCheckError,
     UnsupportedTaskError,
 )
-from apmdp.limits import format_value
 from apmdp.ltl import DEFAULT_MAX_STATES, DEFAULT_TIME_LIMIT, Formula
 from apmdp.mdp import MDP
 from apmdp.plan.apmdp import ApmdpPlan, plan_apmdp
@@ -23,23 +21,12 @@ from apmdp.plan.options import MAX_SLIP, Method, Objective, PlanOptions
 from apmdp.plan.pmdp import plan_pmdp
 from apmdp.plan.result import PlanResult, PlanStats, PlanStatus
 from apmdp.plan.solver import Solver, SolverSettings
-from apmdp.plan.task import Task, TaskSpec, build_task
+from apmdp.plan.task import Task, TaskSpec, build_task, check_world
 
 __all__ = ["MAX_SLIP", "METHODS", "plan"]
 
 #: Planner names accepted by :func:`plan` (the values of :class:`~apmdp.plan.options.Method`).
 METHODS = tuple(m.value for m in Method)
-
-
-def _check_world(world: object) -> World:
-    """``world`` itself, or an :class:`InvalidArgumentError` saying what it is instead."""
-    if isinstance(world, World):
-        return world
-    hint = ""
-    if isinstance(world, str):
-        hint = f" (a world named on the command line is apmdp.worlds.get({format_value(world)}))"
-    kind = "None" if world is None else f"a {type(world).__name__} {format_value(world)}"
-    raise InvalidArgumentError(f"world is {kind}, expected an apmdp World{hint}")
 
 
 def _start_index(world: World, start: Any) -> tuple[int, tuple[int, int, int]]:
@@ -137,7 +124,7 @@ def plan(
             for a flag, ...).
         PlanCheckError: a plan failed the independent check (a bug in apmdp).
     """
-    world = _check_world(world)
+    world = check_world(world)
     options = PlanOptions.of(
         method=method,
         objective=objective,

@@ -31,7 +31,7 @@ from apmdp.ltl import (
 from apmdp.ltl.automaton import check_max_states
 from apmdp.ltl.budget import Deadline, running
 
-__all__ = ["Task", "TaskSpec", "build_task", "prepare_task"]
+__all__ = ["Task", "TaskSpec", "build_task", "check_world", "prepare_task"]
 
 _Array = npt.NDArray[np.int32]
 
@@ -177,6 +177,17 @@ class Task:
 TaskSpec = str | Formula | PlanningAutomaton | Task
 
 
+def check_world(world: object) -> World:
+    """``world`` itself, or an :class:`InvalidArgumentError` saying what it is instead."""
+    if isinstance(world, World):
+        return world
+    hint = ""
+    if isinstance(world, str):
+        hint = f" (a world named on the command line is apmdp.worlds.get({format_value(world)}))"
+    kind = "None" if world is None else f"a {type(world).__name__} {format_value(world)}"
+    raise InvalidArgumentError(f"world is {kind}, expected an apmdp World{hint}")
+
+
 def build_task(
     world: World,
     task: TaskSpec,
@@ -207,8 +218,7 @@ def build_task(
         AutomatonTooLargeError: past ``max_states`` or ``time_limit``
             (:class:`~apmdp.errors.AutomatonTimeLimitError`).
     """
-    if not isinstance(world, World):
-        raise InvalidArgumentError(f"world is {format_value(world)}, expected an apmdp World")
+    world = check_world(world)
     if isinstance(task, Task):
         return task.for_world(world)
     check_max_states(max_states)
