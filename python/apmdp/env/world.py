@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import os
 import warnings
+import weakref
 from collections.abc import Iterable, Mapping, Sequence
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
@@ -591,8 +592,18 @@ class World:
         :meth:`level` are views of it.
         """
         if self._hierarchy is None:
+            # The hierarchy reads the moves through a weak reference: whoever keeps the
+            # hierarchy (a planner's cache) does not keep the world alive.
+            table = weakref.WeakMethod(self.successor_table)
+
+            def successors() -> np.ndarray:
+                method = table()
+                if method is None:
+                    raise WorldError("the world of this hierarchy is gone")
+                return method()
+
             self._hierarchy = Hierarchy(
-                self.successor_table,
+                successors,
                 [
                     (self._rooms, self._room_index, self._room_sizes),
                     (self._floors, self._floor_index, self._floor_sizes),

@@ -1,0 +1,119 @@
+"""The level solver as data: sub-problems as memo keys, refinement strategies, the context."""
+
+from __future__ import annotations
+
+import gc
+
+import numpy as np
+import pytest
+
+from apmdp import worlds
+from apmdp.env import grid
+from apmdp.plan import context as context_module
+from apmdp.plan import plan
+from apmdp.plan.apmdp import plan_apmdp
+from apmdp.plan.context import PlanningContext, context_of
+from apmdp.plan.guards import MaskGuard
+from apmdp.plan.level0 import SlipperySolver
+from apmdp.plan.levels import LevelSolver
+from apmdp.plan.options import Refine
+from apmdp.plan.refine import CorridorRefinement, HopRefinement, refinement
+from apmdp.plan.result import PlanStats
+from apmdp.plan.solver import Solver, SolverSettings
+from apmdp.plan.subproblem import SubProblem, block_key, blocks_key
+from apmdp.plan.task import build_task
+
+
+def _levels(world: object, refine: str = "hop") -> tuple[LevelSolver, PlanStats]:
+    stats = PlanStats(method="apmdp", objective="steps")
+    ctx = context_of(world)  # type: ignore[arg-type]
+    return LevelSolver(
+        ctx, Solver(SolverSettings(), stats), stats, refinement=refinement(refine)
+    ), stats
+
+
+def test_subproblem_is_its_own_memo_key() -> None:
+    a = SubProblem(1, 5, blocks_key(np.array([True, False])), (b"x", None))
+    b = SubProblem(1, 5, blocks_key(np.array([True, False])), (b"x", None))
+    assert a == b and hash(a) == hash(b) and len({a, b}) == 1
+    # A hop of level 1 and an abstract plan at level 0 never share a key.
+    assert SubProblem(0, 5, block_key(1, 2), block_key(1, 1)) != SubProblem(0, 5, b"\x01", b"\x01")
+    with pytest.raises(AttributeError):
+        a.start = 6  # type: ignore[misc]
+
+
+def test_memo_answers_a_repeated_subproblem_without_a_solve() -> None:
+    w = worlds.get("e2")
+    levels, stats = _levels(w)
+    h = w.hierarchy
+    goal = MaskGuard(h, w.mask("room_30"))
+    stay = MaskGuard(h, ~w.mask("room_30"))
+    first = levels.reach(1, w.start_index, goal, stay)
+    assert first is not None and goal.has(first.end)
+    solves, hits = stats.solves, stats.memo_hits
+    # The same question, asked with other objects describing the same cells.
+    again = levels.reach(1, w.start_index, MaskGuard(h, goal.mask.copy()), MaskGuard(h, stay.mask))
+    assert again is first and stats.solves == solves and stats.memo_hits == hits + 1
+    assert any(isinstance(k, SubProblem) and k.level == 1 for k in levels.memo)
+    assert all(isinstance(k, SubProblem) for k in levels.memo)
+
+
+def test_refinement_strategies() -> None:
+    assert isinstance(refinement("hop"), HopRefinement)
+    assert isinstance(refinement(Refine.CORRIDOR), CorridorRefinement)
+    assert refinement("hop").mode is Refine.HOP and refinement("corridor").mode is Refine.CORRIDOR
+    with pytest.raises(ValueError):
+        refinement("zigzag")
+    w = worlds.get("e2")
+    h = w.hierarchy
+    goal = MaskGuard(h, w.mask("floor_3"))
+    stay = MaskGuard(h, ~w.mask("floor_3"))
+    segs = {}
+    for mode in ("hop", "corridor"):
+        levels, stats = _levels(w, mode)
+        seg = levels.reach(2, w.start_index, goal, stay)
+        assert seg is not None and goal.has(seg.end)
+        assert not any(goal.has(c) for c in seg.cells[:-1])
+        segs[mode] = (seg, stats.solves)
+    # The corridor solves fewer sub-problems and is never longer than the hops.
+    assert segs["corridor"][1] <= segs["hop"][1]
+    assert len(segs["corridor"][0].actions) <= len(segs["hop"][0].actions)
+
+
+def test_context_bounds_and_lifetime() -> None:
+    w = grid(3, 3, 2, 3)
+    ctx = context_of(w)
+    assert context_of(w) is ctx and ctx.hierarchy is w.hierarchy
+    small = PlanningContext(w, max_local_states=50, max_labellings=2)
+    for room in range(small.hierarchy.n_blocks(1)):
+        small.local_room(room)
+        assert small.cached_local_states <= max(50, small.local_room(room).n_states)
+    labellings = [np.asarray(w.letters([p])[1]) for p in ("room_1", "room_2", "floor_1")]
+    for lab in labellings:
+        assert small.letter_blocks(lab, int(lab.max()) + 1) is not None
+    assert small.cached_labellings == 2
+    # The least recently used labelling went first; a hit keeps the others.
+    assert small.letter_blocks(labellings[2], int(labellings[2].max()) + 1) is not None
+    assert small.cached_labellings == 2
+    # A context dies with its world.
+    before = len(context_module._contexts)
+    del w, ctx, small
+    gc.collect()
+    assert len(context_module._contexts) < before
+
+
+def test_slippery_worlds_are_solved_at_level_zero_only() -> None:
+    w = worlds.get("e1")
+    stats = PlanStats(method="apmdp", objective="steps")
+    solver = Solver(SolverSettings(), stats)
+    slippery = SlipperySolver(w.to_mdp(0.2), solver, stats, {})
+    h = w.hierarchy
+    goal, stay = MaskGuard(h, w.mask("room_5")), MaskGuard(h, ~w.mask("room_5"))
+    with pytest.raises(ValueError, match="level 0"):
+        slippery.reach(1, w.start_index, goal, stay)
+    seg = slippery.reach(0, w.start_index, goal, stay)
+    assert seg is not None and slippery.policy_of(w.start_index, goal, stay) is not None
+    task = build_task(w, "F room_5")
+    with pytest.raises(ValueError, match="level 0"):
+        plan_apmdp(w, task, w.start_index, solver, stats, world_mdp=w.to_mdp(0.2))
+    assert plan(w, "F room_5", slip=0.2).solved
