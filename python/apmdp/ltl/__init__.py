@@ -41,8 +41,9 @@ from apmdp.ltl.formula import (
 from apmdp.ltl.generate import random_formula
 from apmdp.ltl.hoa import from_hoa, to_hoa
 from apmdp.ltl.lasso import holds
+from apmdp.ltl.nnf import nnf
 from apmdp.ltl.parser import parse
-from apmdp.ltl.progression import nnf, progress
+from apmdp.ltl.progression import progress
 from apmdp.ltl.recurrence import recurrence_reason
 
 __all__ = [

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import re
+import weakref
 from collections.abc import Iterable
 from typing import Any
 
@@ -52,7 +53,22 @@ _PREC = {OP_EQUIV: 1, OP_OR: 2, OP_AND: 4, "U": 5, "R": 5, "W": 5, "M": 5}
 _PREC_UNARY = 7
 _PREC_ATOM = 9
 
-_table: dict[tuple[Any, ...], Formula] = {}
+#: The interned formulas by structure ``(op, name, *args)``, held weakly: a formula lives
+#: while something refers to it (a caller, a cache, a larger formula), and while it lives
+#: it is the only one of its structure, so equality stays identity.
+_table: dict[tuple[Any, ...], weakref.KeyedRef] = {}
+
+
+def _forget(ref: weakref.KeyedRef) -> None:
+    """Drop a dead formula's entry (a weak reference's callback)."""
+    if _table.get(ref.key) is ref:
+        del _table[ref.key]
+
+
+def _interned(key: tuple[Any, ...]) -> Formula | None:
+    """The live formula of structure ``key``, if any."""
+    ref = _table.get(key)
+    return None if ref is None else ref()
 
 
 class Formula:
@@ -66,8 +82,10 @@ class Formula:
     """
 
     __slots__ = (
+        "__weakref__",
         "_bool",
         "_digest",
+        "_neg",
         "_nnf",
         "_props",
         "_size",
@@ -84,6 +102,7 @@ class Formula:
     _digest: bytes
     _props: frozenset[str] | None
     _nnf: Formula | None
+    _neg: Formula | None
     _size: int
     _bool: bool
 
@@ -93,7 +112,8 @@ class Formula:
     @classmethod
     def _make(cls, op: str, args: tuple[Formula, ...] = (), name: str | None = None) -> Formula:
         key = (op, name, *args)
-        node = _table.get(key)
+        ref = _table.get(key)
+        node = None if ref is None else ref()
         if node is None:
             node = object.__new__(cls)
             setter = object.__setattr__
@@ -103,12 +123,13 @@ class Formula:
             setter(node, "_str", None)
             setter(node, "_props", None)
             setter(node, "_nnf", None)
+            setter(node, "_neg", None)
             setter(node, "_size", 1 + sum(a._size for a in args))
             payload = b"\0".join([op.encode(), (name or "").encode(), *(a._digest for a in args)])
             setter(node, "_digest", hashlib.blake2b(payload, digest_size=12).digest())
             temporal = op in UNARY_TEMPORAL or op in BINARY_TEMPORAL
             setter(node, "_bool", not temporal and all(a._bool for a in args))
-            _table[key] = node
+            _table[key] = weakref.KeyedRef(node, _forget, key)
         return node
 
     def __setattr__(self, key: str, value: object) -> None:
@@ -118,7 +139,7 @@ class Formula:
         raise AttributeError("Formula is immutable")
 
     # Equality is identity and the hash is the object's (both inherited from ``object``,
-    # so both run at C speed): formulas are interned and never freed, see ``_make``.
+    # so both run at C speed): a live formula is the only one of its structure (``_make``).
 
     def __reduce__(self) -> tuple[Any, ...]:
         from apmdp.ltl.parser import parse
@@ -226,11 +247,11 @@ class Formula:
                 assert node.name is not None
                 memo[node] = mapping.get(node.name, node)
             else:
-                memo[node] = _rebuild(node.op, tuple(memo[a] for a in node.args))
+                memo[node] = rebuild(node.op, tuple(memo[a] for a in node.args))
         return memo[self]
 
 
-def _rebuild(op: str, args: tuple[Formula, ...]) -> Formula:
+def rebuild(op: str, args: tuple[Formula, ...]) -> Formula:
     """Build a node of operator ``op`` over ``args`` through the simplifying constructors."""
     if op == OP_TRUE:
         return TRUE
@@ -283,7 +304,7 @@ def _nary(op: str, operands: Iterable[Formula]) -> Formula:
         seen.add(a)
         flat.append(a)
     for a in flat:
-        neg = _table.get((OP_NOT, None, a)) if a.op != OP_NOT else a.args[0]
+        neg = _interned((OP_NOT, None, a)) if a.op != OP_NOT else a.args[0]
         if neg is not None and neg in seen:
             return zero
     if len(flat) > 1 and any(a.op == dual for a in flat):

@@ -11,7 +11,7 @@ The test is syntactic and conservative on purpose: it names the offending subfor
 from __future__ import annotations
 
 from apmdp.ltl.formula import Formula, describe
-from apmdp.ltl.progression import nnf
+from apmdp.ltl.nnf import nnf
 
 __all__ = ["recurrence_reason"]
 

@@ -15,7 +15,8 @@ import numpy.typing as npt
 from apmdp.errors import AutomatonTooLargeError
 from apmdp.ltl.budget import Deadline, running, tick
 from apmdp.ltl.formula import Formula, describe, order_key
-from apmdp.ltl.progression import nnf
+from apmdp.ltl.lru import Lru
+from apmdp.ltl.nnf import nnf
 
 __all__ = ["Monitor", "translate"]
 
@@ -65,7 +66,8 @@ class Monitor:
         return self._residuals
 
 
-_IMPLIES: dict[tuple[Formula, Formula], bool] = {}
+#: Implication tests already made (a bounded memo: each is a pure function of the pair).
+_IMPLIES: Lru[tuple[Formula, Formula], bool] = Lru(1 << 16)
 
 
 def implies(f: Formula, g: Formula) -> bool:
@@ -81,8 +83,7 @@ def implies(f: Formula, g: Formula) -> bool:
     key = (f, g)
     r = _IMPLIES.get(key)
     if r is None:
-        r = _implies(f, g)
-        _IMPLIES[key] = r
+        r = _IMPLIES.put(key, _implies(f, g))
     return r
 
 
@@ -152,16 +153,12 @@ def _merge_terms(x: Term, y: Term) -> Term:
         return x
     xs, ys = x - y, y - x
     drop = set()
-    known = _IMPLIES.get
     for mine, theirs in ((xs, ys), (ys, xs)):
         for a in mine:
             for b in theirs:
                 if b in drop:
                     continue
-                r = known((b, a))
-                if r is None:
-                    r = implies(b, a)
-                if r:
+                if implies(b, a):
                     if implies(a, b) and order_key(a) < order_key(b):
                         continue  # equivalent atoms: keep the first in order
                     drop.add(a)
@@ -240,7 +237,8 @@ def d_and(a: Dnf, b: Dnf) -> Dnf:
     return _absorb(out)
 
 
-_DNF_CACHE: dict[Formula, Dnf] = {}
+#: DNFs of subformulas already expanded (bounded; a pure function of the formula).
+_DNF_CACHE: Lru[Formula, Dnf] = Lru(1 << 14)
 #: Boolean structure is expanded into the DNF only while it stays this small; a larger
 #: ``&``/``|`` subformula is kept whole as one atom (sound: atoms are arbitrary formulas).
 _EXPAND_TERMS = 64
@@ -249,19 +247,20 @@ _EXPAND_TERMS = 64
 def to_dnf(f: Formula) -> Dnf:
     """The canonical DNF of an NNF formula over its atoms (no progression)."""
     r = _DNF_CACHE.get(f)
-    if r is None:
-        if f.op in ("&", "|"):
-            for node in f.subformulas():  # children first: no deep recursion
-                if node.op in ("&", "|") and node not in _DNF_CACHE:
-                    _DNF_CACHE[node] = _dnf_one(node)
-            r = _DNF_CACHE[f]
-        else:
-            r = _DNF_CACHE[f] = _dnf_one(f)
-    return r
+    if r is not None:
+        return r
+    if f.op not in ("&", "|"):
+        return _DNF_CACHE.put(f, _dnf_one(f, {}))
+    memo: dict[Formula, Dnf] = {}
+    for node in f.subformulas():  # children first: no deep recursion
+        if node.op in ("&", "|"):
+            d = _DNF_CACHE.get(node)
+            memo[node] = d if d is not None else _DNF_CACHE.put(node, _dnf_one(node, memo))
+    return memo[f]
 
 
-def _dnf_one(f: Formula) -> Dnf:
-    """DNF of one node whose ``&``/``|`` children are already in the cache."""
+def _dnf_one(f: Formula, memo: dict[Formula, Dnf]) -> Dnf:
+    """DNF of one node whose ``&``/``|`` children are already in ``memo``."""
     op = f.op
     if op == "true":
         return D_TRUE
@@ -269,7 +268,7 @@ def _dnf_one(f: Formula) -> Dnf:
         return D_FALSE
     if op not in ("&", "|"):
         return frozenset({frozenset({f})})
-    parts = [_DNF_CACHE[x] if x.op in ("&", "|") else _dnf_one(x) for x in f.args]
+    parts = [memo[x] if x.op in ("&", "|") else _dnf_one(x, memo) for x in f.args]
     size = 1
     for d in parts:
         size = size * len(d) if op == "&" else size + len(d)
@@ -293,19 +292,32 @@ class _NeedError(Exception):
 _Assign = dict[str, bool]
 
 
-def _prog(f: Formula, assign: _Assign, memo: dict[Formula, Dnf]) -> Dnf:
-    """Progression of an NNF formula through a (partial) letter, as a canonical DNF."""
+def _literal(f: Formula, assign: _Assign) -> bool:
+    """Truth of a literal (``a`` or ``!a``) under a (partial) letter."""
+    positive = f.op == "ap"
+    name = f.name if positive else f.args[0].name
+    assert name is not None
+    v = assign.get(name)
+    if v is None:
+        raise _NeedError(name)
+    return v == positive
+
+
+def prog(f: Formula, assign: _Assign, memo: dict[Formula, Dnf]) -> Dnf:
+    """Progression of an NNF formula through a (partial) letter, as a canonical DNF.
+
+    ``a w |= f`` iff ``w |= prog(f, a)``: the one implementation of progression (the
+    public :func:`apmdp.ltl.progress` returns it as a formula).
+
+    Raises:
+        _NeedError: the letter leaves open a proposition the progression reads.
+    """
     r = memo.get(f)
     if r is not None:
         return r
     op, a = f.op, f.args
     if op == "ap" or op == "!":
-        name = f.name if op == "ap" else a[0].name
-        assert name is not None
-        v = assign.get(name)
-        if v is None:
-            raise _NeedError(name)
-        r = D_TRUE if v == (op == "ap") else D_FALSE
+        r = D_TRUE if _literal(f, assign) else D_FALSE
     elif op == "true":
         r = D_TRUE
     elif op == "false":
@@ -313,59 +325,58 @@ def _prog(f: Formula, assign: _Assign, memo: dict[Formula, Dnf]) -> Dnf:
     elif op == "&":
         r = D_TRUE
         for x in a:
-            r = d_and(r, _prog(x, assign, memo))
+            r = d_and(r, prog(x, assign, memo))
             if not r:
                 break
     elif op == "|":
         r = D_FALSE
         for x in a:
-            r = d_or(r, _prog(x, assign, memo))
+            r = d_or(r, prog(x, assign, memo))
             if r == D_TRUE:
                 break
     elif op == "X":
         r = to_dnf(a[0])
     elif op == "F":
-        r = d_or(_prog(a[0], assign, memo), to_dnf(f))
+        r = d_or(prog(a[0], assign, memo), to_dnf(f))
     elif op == "G":
-        px = _prog(a[0], assign, memo)
+        px = prog(a[0], assign, memo)
         r = d_and(px, to_dnf(f)) if px else D_FALSE
     elif op == "U" or op == "W":
-        py = _prog(a[1], assign, memo)
-        r = py if py == D_TRUE else d_or(py, d_and(_prog(a[0], assign, memo), to_dnf(f)))
+        py = prog(a[1], assign, memo)
+        r = py if py == D_TRUE else d_or(py, d_and(prog(a[0], assign, memo), to_dnf(f)))
     elif op == "R" or op == "M":
-        py = _prog(a[1], assign, memo)
-        r = D_FALSE if not py else d_and(py, d_or(_prog(a[0], assign, memo), to_dnf(f)))
+        py = prog(a[1], assign, memo)
+        r = D_FALSE if not py else d_and(py, d_or(prog(a[0], assign, memo), to_dnf(f)))
     else:
         raise AssertionError(f"progression needs negation normal form, got {op!r}")
     memo[f] = r
     return r
 
 
-def _const(f: Formula, assign: _Assign, memo: dict[Formula, bool]) -> bool:
-    """Truth of ``f`` on the constant word of a (partial) letter (see holds_constant)."""
+def const(f: Formula, assign: _Assign, memo: dict[Formula, bool]) -> bool:
+    """Truth of an NNF ``f`` on the constant word of a (partial) letter.
+
+    Raises:
+        _NeedError: the letter leaves open a proposition the test reads.
+    """
     r = memo.get(f)
     if r is not None:
         return r
     op, a = f.op, f.args
     if op == "ap" or op == "!":
-        name = f.name if op == "ap" else a[0].name
-        assert name is not None
-        v = assign.get(name)
-        if v is None:
-            raise _NeedError(name)
-        r = v == (op == "ap")
+        r = _literal(f, assign)
     elif op == "true":
         r = True
     elif op == "false":
         r = False
     elif op == "&" or op == "M":
-        r = all(_const(x, assign, memo) for x in a)
+        r = all(const(x, assign, memo) for x in a)
     elif op == "|" or op == "W":
-        r = any(_const(x, assign, memo) for x in a)
+        r = any(const(x, assign, memo) for x in a)
     elif op in ("X", "F", "G"):
-        r = _const(a[0], assign, memo)
+        r = const(a[0], assign, memo)
     elif op in ("U", "R"):
-        r = _const(a[1], assign, memo)
+        r = const(a[1], assign, memo)
     else:
         raise AssertionError(f"needs negation normal form, got {op!r}")
     memo[f] = r
@@ -381,7 +392,7 @@ def _successor(psi: Dnf, assign: _Assign, memo: dict[Formula, Dnf]) -> Dnf:
         same: list[Formula] = []
         changed: list[Dnf] = []
         for x in t:
-            px = _prog(x, assign, memo)
+            px = prog(x, assign, memo)
             if not px:
                 break
             if len(px) == 1:
@@ -405,7 +416,7 @@ def _successor(psi: Dnf, assign: _Assign, memo: dict[Formula, Dnf]) -> Dnf:
 
 
 def _stays(psi: Dnf, assign: _Assign, memo: dict[Formula, bool]) -> bool:
-    return any(all(_const(x, assign, memo) for x in t) for t in psi)
+    return any(all(const(x, assign, memo) for x in t) for t in psi)
 
 
 def dnf_formula(d: Dnf) -> Formula:

@@ -1,0 +1,81 @@
+"""Negation normal form: ``!`` only on propositions, no ``<->``.
+
+Progression and the stutter test (:mod:`apmdp.ltl.translate`) work on it; the
+simplifying constructors keep it small. ``nnf(f)`` and ``nnf(!f)`` are kept on ``f``
+(slots of the formula, freed with it).
+"""
+
+from __future__ import annotations
+
+from apmdp.ltl.formula import FALSE, TRUE, And, F, Formula, G, M, Not, Or, R, U, W, X, rebuild
+
+__all__ = ["nnf"]
+
+
+def nnf(f: Formula) -> Formula:
+    """The negation normal form: ``!`` only on propositions, no ``<->`` (cached)."""
+    cached = f._nnf
+    if cached is None:
+        # Children first, so that each step below recurses one level only.
+        for node in f.subformulas():
+            if node._nnf is None:
+                object.__setattr__(node, "_nnf", _nnf(node, False))
+            _neg(node)
+        cached = f._nnf
+        assert cached is not None
+    return cached
+
+
+def _neg(f: Formula) -> Formula:
+    """The negation normal form of ``!f`` (kept on ``f``)."""
+    r = f._neg
+    if r is None:
+        r = _nnf(f, True)
+        object.__setattr__(f, "_neg", r)
+    return r
+
+
+def _nnf(f: Formula, negate: bool) -> Formula:
+    op, a = f.op, f.args
+    if not negate:
+        if op in ("true", "false", "ap"):
+            return f
+        if op == "!":
+            return _neg(a[0])
+        if op == "<->":
+            x, y = nnf(a[0]), nnf(a[1])
+            nx, ny = _neg(a[0]), _neg(a[1])
+            return Or(And(x, y), And(nx, ny))
+        return rebuild(op, tuple(nnf(x) for x in a))
+    if op == "true":
+        return FALSE
+    if op == "false":
+        return TRUE
+    if op == "ap":
+        return Not(f)
+    if op == "!":
+        return nnf(a[0])
+    if op == "<->":
+        x, y = nnf(a[0]), nnf(a[1])
+        nx, ny = _neg(a[0]), _neg(a[1])
+        return Or(And(x, ny), And(nx, y))
+    neg = tuple(_neg(x) for x in a)
+    if op == "&":
+        return Or(*neg)
+    if op == "|":
+        return And(*neg)
+    if op == "X":
+        return X(neg[0])
+    if op == "F":
+        return G(neg[0])
+    if op == "G":
+        return F(neg[0])
+    if op == "U":  # !(a U b) = !a R !b
+        return R(neg[0], neg[1])
+    if op == "R":
+        return U(neg[0], neg[1])
+    if op == "W":  # !(a W b) = !a M !b
+        return M(neg[0], neg[1])
+    if op == "M":
+        return W(neg[0], neg[1])
+    raise AssertionError(op)
