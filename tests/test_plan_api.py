@@ -340,9 +340,14 @@ def test_plan_from_start_state_is_a_plan_for_the_residual(e1, method: str) -> No
     start = e1.index_of(full.cells[0])
     same = apmdp.plan(e1, task, start_state=task.q_after(start), method=method)
     assert same.cells == full.cells and same.stats.backups == full.stats.backups
-    # already accepting there, or rejecting
+    # already accepting there
     done = apmdp.plan(e1, task, start_state=task.accepting, method=method)
     assert done.solved and done.length == 0
+    # on a slippery world too (a policy over the automaton states from q on)
+    slippery = apmdp.plan(e1, task, start=full.cells[i], start_state=q, method=method, slip=0.1)
+    residual = apmdp.plan(e1, "F room_9", start=full.cells[i], method=method, slip=0.1)
+    assert slippery.solved and slippery.cells == residual.cells
+    assert slippery.policy is not None and q in slippery.policy
 
 
 def test_start_state_is_validated(e1) -> None:
