@@ -166,6 +166,36 @@ def test_sigint_by_kill_during_the_planners_solve():
     assert found is not None and len(found.actions) == 499 + 399
 
 
+def test_sigint_at_any_poll_of_a_chain_and_the_reachability_calls():
+    # reach_chain (two hops on one large model), completable, forward and backward
+    # reachability: each one call through the binding's one helper.
+    from apmdp.plan.result import PlanStats
+    from apmdp.plan.solver import Hop, Solver, SolverSettings
+
+    table = grid_world(400, 400)
+    mdp = apmdp.MDP.from_successors(table)
+    n = table.shape[0]
+    cells = np.arange(n, dtype=np.int64)
+    corner = np.zeros(n, dtype=bool)
+    corner[n - 1] = True
+    home = np.zeros(n, dtype=bool)
+    home[0] = True
+    none = np.zeros(n, dtype=bool)
+    hops = [Hop(mdp, corner, none, cells), Hop(mdp, home, none, cells)]
+    solver = Solver(SolverSettings("steps"), PlanStats(method="apmdp", objective="steps"))
+    everything = np.ones(n, dtype=bool)
+    calls = [
+        lambda: solver.reach_chain(hops, 0),
+        lambda: mdp.completable([(corner, everything), (home, everything)]),
+        lambda: mdp.forward_reachable(0),
+        lambda: mdp.backward_reachable(corner, everything),
+    ]
+    for call in calls:
+        assert_interruptible(call)
+    c = solver.reach_chain(hops, 0)
+    assert c.failed is None and len(c.actions) == 2 * (399 + 399)
+
+
 def grid_world(width: int, height: int) -> np.ndarray:
     """A 4-connected grid successor table (moves into the border stay)."""
     idx = np.arange(width * height).reshape(height, width)

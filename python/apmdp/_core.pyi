@@ -190,7 +190,6 @@ def reach(
     avoid: NDArray[np.bool_],
     start: int,
     objective: str,
-    *,
     max_plan_steps: int | None = None,
     want_policy: bool = False,
 ) -> Reach: ...

@@ -185,27 +185,32 @@ class Solver:
         if not nonempty and not target.any():
             self.last_start_value = float("inf")
             return None  # nothing to reach: no solve needed
+        # The hot path of AP-MDP (thousands of tiny solves per task): no helper calls here.
+        if target.dtype != np.bool_ or not target.flags.c_contiguous:
+            target = np.ascontiguousarray(target, dtype=np.bool_)
+        if avoid.dtype != np.bool_ or not avoid.flags.c_contiguous:
+            avoid = np.ascontiguousarray(avoid, dtype=np.bool_)
         t0 = perf_counter()
-        r = _core.reach(
-            mdp._core,
-            _mask(target),
-            _mask(avoid),
-            start,
-            self._objective,
-            max_plan_steps=self._cap,
-            want_policy=policy,
-        )
-        self._count(perf_counter() - t0, 1, r.sweeps, r.backups, r.backups_paper, r.n_considered)
+        r = _core.reach(mdp._core, target, avoid, start, self._objective, self._cap, policy)
+        stats = self.stats
+        seconds = stats.seconds
+        seconds["solve"] = seconds.get("solve", 0.0) + (perf_counter() - t0)
+        stats.solves += 1
+        stats.sweeps += r.sweeps
+        stats.backups += r.backups
+        stats.backups_paper += r.backups_paper
+        sizes = stats.sizes
+        sizes["considered_states"] = sizes.get("considered_states", 0) + r.n_considered
         if not r.converged:
-            self.stats.converged = False
-        self.last_policy = _NO_POLICY if r.policy is None else r.policy
-        self.last_start_value = r.value
+            stats.converged = False
+        self.last_policy = r.policy if policy and r.policy is not None else _NO_POLICY
+        value = self.last_start_value = r.value
         # The extracted execution stops at target *or* avoid states; only a target counts
         # (with the paper's rewards a trapped greedy policy walks into an avoid state).
         states = r.states
         if not r.reached or not target[states[-1]]:
             return None
-        return Reach(states, r.actions, r.value)
+        return Reach(states, r.actions, value)
 
     def reach_chain(
         self,

@@ -402,7 +402,7 @@ pub struct PyReach {
 /// The planners' solve: `objective` ("steps" or "paper") with the planners' options
 /// (`options(objective, planner=True)`), a start, and only what they use back.
 #[pyfunction]
-#[pyo3(signature = (mdp, target, avoid, start, objective, *, max_plan_steps=None, want_policy=false))]
+#[pyo3(signature = (mdp, target, avoid, start, objective, max_plan_steps=None, want_policy=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn reach(
     py: Python<'_>,
