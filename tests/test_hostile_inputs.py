@@ -131,7 +131,7 @@ def test_hundred_byte_world_file_is_refused_before_allocating(tmp_path: Path) ->
     path.write_text(HUNDRED_BYTES)
     assert path.stat().st_size <= 100
     proc = cli_capped("world", "show", str(path))
-    assert_one_line_exit_2(proc, "16384 x 16384 x 1", "268435456 cells", "memory limit")
+    assert_one_line_exit_2(proc, "16384 x 16384 x 1", "268435456 free cells", "memory limit")
     script = textwrap.dedent(
         f"""
         import apmdp
@@ -149,7 +149,7 @@ def test_hundred_byte_world_file_is_refused_before_allocating(tmp_path: Path) ->
 
 def test_huge_grid_spec_is_refused_before_allocating() -> None:
     proc = cli_capped("plan", "--ltl", "F room_1", "--world", "grid:1x1x1:16384:open")
-    assert_one_line_exit_2(proc, "268435456 cells", "memory limit")
+    assert_one_line_exit_2(proc, "268435456 free cells", "memory limit")
 
 
 @pytest.mark.parametrize(

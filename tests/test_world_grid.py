@@ -7,6 +7,7 @@ import pytest
 
 from apmdp import worlds
 from apmdp.env.grid import grid
+from apmdp.env.world import World
 from apmdp.errors import WorldError
 
 
@@ -101,3 +102,49 @@ def test_bench_runs_at_small_sizes(capsys):
     out = json.loads(capsys.readouterr().out)
     assert [r["cells"] for r in out["rows"]] == [1000, 9000]  # 10 floors of k x k rooms of 100
     assert out["rows"][0]["build_per_cell_ratio"] == 1.0
+
+
+def _reference_room_grid(rx, ry, nf, s, connection, internal_walls, shaft):
+    """The room grid layer by layer, as a [Z, Y, X] array (the generator's documented layout)."""
+    nx, ny = rx * s, ry * s
+    base = np.zeros((ny, nx), dtype=np.int32)
+    for y in range(ny):
+        for x in range(nx):
+            ix, iy, lx, ly = x // s, y // s, x % s, y % s
+            east = lx == s - 1 and ix < rx - 1 and ly != s // 2
+            north = ly == s - 1 and iy < ry - 1 and lx != s // 2
+            if not (internal_walls and (east or north)):
+                base[y, x] = ix + rx * iy + 1
+    layers = []
+    for f in range(nf):
+        layer = np.where(base > 0, base + rx * ry * f, 0)
+        layers.append(layer)
+        if connection == "shaft":
+            layers.append(np.where(base == shaft[0] + rx * (shaft[1] - 1), layer, 0))
+        elif connection == "stairs":
+            top = np.zeros_like(layer)
+            y, x = (ny - 1, nx - 1) if f % 2 == 0 else (0, 0)
+            top[y, x] = layer[y, x]
+            layers.append(top)
+    floors = [f + 1 for f in range(nf) for _ in range(1 if connection == "open" else 2)]
+    return np.stack(layers), floors
+
+
+@pytest.mark.parametrize("connection", ["shaft", "stairs", "open"])
+@pytest.mark.parametrize("internal_walls", [False, True])
+def test_generated_grid_equals_the_world_of_its_room_grid(connection, internal_walls) -> None:
+    shaft = (2, 1)
+    kw = {"shaft": shaft} if connection == "shaft" else {}
+    g = grid(3, 2, 3, 4, connection=connection, internal_walls=internal_walls, **kw)
+    zyx, floors = _reference_room_grid(3, 2, 3, 4, connection, internal_walls, shaft)
+    ref = World(zyx.transpose(2, 1, 0), floors, name=g.name, check_reachable=False)
+    assert g == ref and np.array_equal(g.room_grid, zyx) and not g.room_grid.flags.writeable
+    for attr in ("room_index", "floor_index", "room_floor_index", "room_sizes", "floor_sizes"):
+        a, b = getattr(g, attr), getattr(ref, attr)
+        assert a.dtype == b.dtype and np.array_equal(a, b) and not a.flags.writeable, attr
+    assert (g.rooms, g.floors) == (ref.rooms, ref.floors)
+    assert np.array_equal(g.free_cells(), ref.free_cells())
+    assert np.array_equal(g.successor_table(), ref.successor_table())
+    assert g.reachable().all()  # every free cell reachable: the generator's guarantee
+    for cell in [(1, 1, 1), (12, 8, 6), (4, 4, 2)]:
+        assert g.is_free(cell) == ref.is_free(cell)

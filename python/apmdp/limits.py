@@ -30,6 +30,7 @@ from apmdp.errors import ApmdpError, InvalidArgumentError
 __all__ = [
     "CHECKPOINT_FILE_BYTES",
     "DEFAULT_MEMORY_LIMIT",
+    "GRID_CELL_BYTES_EACH",
     "INT_DIGITS",
     "MEMORY_LIMIT_ENV",
     "NESTING_DEPTH",
@@ -62,6 +63,12 @@ WORLD_CELLS = 2**31 - 2
 #: partition (measured with tracemalloc: 49 B per cell for a 3000 x 3000 layer of free
 #: cells, 23 B per grid cell for ``grid(20, 20, 10, 50)``, half of whose cells are walls).
 WORLD_CELL_BYTES_EACH = 56
+#: Bytes per *free* cell of a generated grid (:func:`apmdp.worlds.grid`), which never
+#: builds the [Z, Y, X] room grid: building it (the cells' linear indices, room and floor
+#: indices and the temporaries: 21 B per free cell measured with tracemalloc for
+#: ``grid(20, 20, 10, 50)``) and then its successor table (24 B), which every planner
+#: needs. The default limit admits ``grid(40, 50, 20, 50)`` (10^8 free cells, 4.5 GiB).
+GRID_CELL_BYTES_EACH = 48
 #: World files larger than this are refused (a 10^7-cell text map takes about 50 MB).
 WORLD_FILE_BYTES = 64 * MiB
 #: Bytes of Python objects that parsing one byte of TOML or JSON can allocate (measured:

@@ -27,14 +27,16 @@ from typing import Any
 import numpy as np
 
 from apmdp import limits
-from apmdp.env.world import World, check_world_size
+from apmdp.env.hierarchy import Partition
+from apmdp.env.world import World
 from apmdp.errors import WorldError
 
 __all__ = ["CONNECTIONS", "MAX_GRID_CELLS", "grid"]
 
 CONNECTIONS = ("shaft", "stairs", "open")
 #: Upper bound on X*Y*Z (walls included) of a generated world; below it, the memory limit
-#: of :mod:`apmdp.limits` decides (8 GiB by default: about 1.5 x 10^8 cells).
+#: of :mod:`apmdp.limits` decides, at :data:`~apmdp.limits.GRID_CELL_BYTES_EACH` bytes per free
+#: cell (8 GiB by default: about 1.8 x 10^8 free cells).
 MAX_GRID_CELLS = limits.WORLD_CELLS
 
 
@@ -119,7 +121,20 @@ def grid(
             )
     nx, ny = rx * sx, ry * sy
     layers = nf if connection == "open" else 2 * nf
-    check_world_size((nx, ny, layers), "grid")
+    # Refused by arithmetic on the parameters, before any array exists: the grid cells
+    # (numbered with int32) and the memory of the free cells (an upper bound: no walls).
+    dims = "grid " + " x ".join(limits.format_int(v) for v in (nx, ny, layers))
+    limits.check_size(
+        dims, nx * ny * layers, limit=limits.WORLD_CELLS, unit=" cells", error=WorldError
+    )
+    ceiling = {"shaft": sx * sy, "stairs": 1, "open": 0}[connection]
+    limits.check_size(
+        dims,
+        nf * (nx * ny + ceiling),
+        bytes_each=limits.GRID_CELL_BYTES_EACH,
+        unit=" free cells",
+        error=WorldError,
+    )
 
     xs = np.arange(nx, dtype=np.int32)
     ys = np.arange(ny, dtype=np.int32)
@@ -134,25 +149,33 @@ def grid(
         base[wall] = 0
     free = base > 0
     per_floor = rx * ry
-    room_zyx = np.zeros((layers, ny, nx), dtype=np.int32)
+    # The free cells layer by layer, without a [Z, Y, X] grid: a full layer's free cells
+    # are the same on every floor (rooms shifted by per_floor), a ceiling layer's are the
+    # shaft room's (or the stair cell).
+    full_pos = np.flatnonzero(free.reshape(-1)).astype(np.int32)
+    full_room = base.reshape(-1)[full_pos] - 1  # room index on floor 1
+    ceil_pos = np.zeros(0, dtype=np.int32)
     if connection == "shaft":
         shaft_room = int(col) + rx * (int(row) - 1)
-        ceiling = base == shaft_room
+        ceil_pos = np.flatnonzero((base == shaft_room).reshape(-1)).astype(np.int32)
+    per_layer: list[tuple[np.ndarray, np.ndarray, int]] = []  # (positions, rooms, floor)
     for f in range(nf):
-        layer = np.where(free, base + per_floor * f, 0)
-        if connection == "open":
-            room_zyx[f] = layer
-            continue
-        room_zyx[2 * f] = layer
-        if connection == "shaft":
-            room_zyx[2 * f + 1][ceiling] = layer[ceiling]
-        else:
-            yx = (ny - 1, nx - 1) if f % 2 == 0 else (0, 0)
-            room_zyx[2 * f + 1][yx] = layer[yx]
-    if connection == "open":
-        layer_floors = np.arange(1, nf + 1, dtype=np.int64)
-    else:
-        layer_floors = np.repeat(np.arange(1, nf + 1, dtype=np.int64), 2)
+        per_layer.append((full_pos, full_room, f))
+        if connection == "stairs":
+            y, x = (ny - 1, nx - 1) if f % 2 == 0 else (0, 0)
+            ceil_pos = np.array([y * nx + x], dtype=np.int32)
+        if connection != "open":
+            per_layer.append((ceil_pos, full_room[np.searchsorted(full_pos, ceil_pos)], f))
+    n = sum(int(pos.shape[0]) for pos, _, _ in per_layer)
+    lin = np.empty(n, dtype=np.int32)
+    room_index = np.empty(n, dtype=np.int32)
+    at = 0
+    for z, (pos, rooms, f) in enumerate(per_layer):
+        k = int(pos.shape[0])
+        np.add(pos, z * nx * ny, out=lin[at : at + k])
+        np.add(rooms, per_floor * f, out=room_index[at : at + k])
+        at += k
+    part = _partition(room_index, per_floor, nf)
     recipe: dict[str, Any] = {
         "rooms_x": rx,
         "rooms_y": ry,
@@ -164,13 +187,37 @@ def grid(
     if connection == "shaft":
         recipe["shaft"] = [int(col), int(row)]
     label = name if name is not None else f"grid_{rx}x{ry}x{nf}_{sx}x{sy}_{connection}"
-    return World._from_zyx(
-        room_zyx,
-        layer_floors,
+    return World._from_cells(
+        lin,
+        part,
+        (nx, ny, layers),
         start=start,
         slip=slip,
         places=places,
         name=label,
-        check_reachable=False,
         recipe=recipe,
     )
+
+
+def _partition(room_index: np.ndarray, per_floor: int, floors: int) -> Partition:
+    """The rooms and floors of a generated grid: rooms 1..R, floor f holds rooms of block f.
+
+    Every room of the generator has free cells (walls take at most a room's east column and
+    north row), so room k is index k - 1 and its floor is ``(k - 1) // per_floor + 1``.
+    """
+    n_rooms = per_floor * floors
+    room_sizes = np.bincount(room_index, minlength=n_rooms)
+    room_floor = (np.arange(n_rooms, dtype=np.int32) // per_floor).astype(np.int32)
+    floor_index = (room_index // np.int32(per_floor)).astype(np.int32, copy=False)
+    out = Partition(
+        rooms=tuple(range(1, n_rooms + 1)),
+        floors=tuple(range(1, floors + 1)),
+        room_index=room_index,
+        floor_index=floor_index,
+        room_floor=room_floor,
+        room_sizes=room_sizes,
+        floor_sizes=room_sizes.reshape(floors, per_floor).sum(axis=1),
+    )
+    for a in (out.room_index, out.floor_index, out.room_floor, out.room_sizes, out.floor_sizes):
+        a.setflags(write=False)
+    return out

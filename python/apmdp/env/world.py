@@ -20,7 +20,7 @@ import numpy as np
 from apmdp import limits
 from apmdp.env import dynamics
 from apmdp.env.actions import DELTAS, action_id
-from apmdp.env.hierarchy import BlockGraph, Hierarchy, partition
+from apmdp.env.hierarchy import BlockGraph, Hierarchy, Partition, partition
 from apmdp.env.labels import Labelling, LetterLayout, PropositionSet
 from apmdp.env.places import Place, validate_place_name
 from apmdp.errors import (
@@ -155,7 +155,7 @@ class World:
                 f"floors must have one entry per z-layer ({shape[2]}) or shape {shape}, "
                 f"got shape {farr.shape}"
             )
-        self._setup(room_zyx, floor_arg, shape, start, slip, places, name, check_reachable)
+        self._setup_grid(room_zyx, floor_arg, shape, start, slip, places, name, check_reachable)
 
     # ----------------------------------------------------------------- construction
 
@@ -176,7 +176,7 @@ class World:
         self = cls.__new__(cls)
         nz, ny, nx = room_zyx.shape
         check_world_size((nx, ny, nz), f"world {name!r}" if isinstance(name, str) else "world")
-        self._setup(
+        self._setup_grid(
             room_zyx,
             np.asarray(layer_floors, dtype=np.int64),
             (nx, ny, nz),
@@ -189,10 +189,81 @@ class World:
         self._recipe = recipe
         return self
 
-    def _setup(
+    @classmethod
+    def _from_cells(
+        cls,
+        lin: np.ndarray,
+        part: Partition,
+        shape: tuple[int, int, int],
+        *,
+        start: Sequence[int],
+        slip: float,
+        places: Mapping[str, object] | None,
+        name: str,
+        recipe: dict[str, Any] | None = None,
+    ) -> World:
+        """Build from the free cells' linear indices and their partition (generators).
+
+        No [Z, Y, X] room grid is kept: :attr:`room_grid` is rebuilt from the cells when
+        asked for. The caller guarantees that every free cell is reachable.
+
+        Args:
+            lin: int32 [n], sorted linear indices ``z*X*Y + y*X + x`` of the free cells.
+            part: their partition into rooms and floors.
+            shape: (X, Y, Z).
+            start: The start cell.
+            slip: The slip probability.
+            places: Named places.
+            name: The world's name.
+            recipe: The generator's parameters (written to world files).
+        """
+        self = cls.__new__(cls)
+        cells = math.prod(shape)
+        limits.check_size(
+            f"world {name!r}", cells, limit=limits.WORLD_CELLS, unit=" cells", error=WorldError
+        )
+        self._setup(None, lin, part, shape, start, slip, places, name, False)
+        self._recipe = recipe
+        return self
+
+    def _setup_grid(
         self,
         room_zyx: np.ndarray,
         floor_arg: np.ndarray,
+        shape: tuple[int, int, int],
+        start: Sequence[int],
+        slip: float,
+        places: Mapping[str, object] | None,
+        name: str,
+        check_reachable: bool,
+    ) -> None:
+        """Set up from a [Z, Y, X] room grid and the floors (per layer or per grid cell)."""
+        if not isinstance(name, str) or not name:
+            raise WorldError(f"world name must be a non-empty string, got {name!r}")
+        flat = room_zyx.reshape(-1)
+        lin = np.flatnonzero(flat)
+        n = int(lin.shape[0])
+        if n == 0:
+            raise WorldError(f"world {name!r} has no free cell")
+        if n > _MAX_CELLS:
+            raise WorldError(f"world {name!r} has {n} free cells; at most {_MAX_CELLS}")
+        if floor_arg.ndim == 1:
+            cell_floor = floor_arg[lin // (shape[0] * shape[1])]
+        else:
+            cell_floor = floor_arg.reshape(-1)[lin]
+        lin = lin.astype(np.int32)  # X*Y*Z <= limits.WORLD_CELLS < 2**31
+        self._lin = lin
+        self._shape = shape
+        part = partition(flat[lin], cell_floor, self._coords_of)
+        del cell_floor
+        room_zyx.setflags(write=False)
+        self._setup(room_zyx, lin, part, shape, start, slip, places, name, check_reachable)
+
+    def _setup(
+        self,
+        room_zyx: np.ndarray | None,
+        lin: np.ndarray,
+        part: Partition,
         shape: tuple[int, int, int],
         start: Sequence[int],
         slip: float,
@@ -212,22 +283,9 @@ class World:
         self._name = name
         self._shape = shape
         self._recipe: dict[str, Any] | None = None
-        room_zyx.setflags(write=False)
         self._room_zyx = room_zyx
-        flat = room_zyx.reshape(-1)
-        lin = np.flatnonzero(flat)
-        n = int(lin.shape[0])
-        if n == 0:
-            raise WorldError(f"world {name!r} has no free cell")
-        if n > _MAX_CELLS:
-            raise WorldError(f"world {name!r} has {n} free cells; at most {_MAX_CELLS}")
         lin.setflags(write=False)
         self._lin = lin
-        if floor_arg.ndim == 1:
-            cell_floor = floor_arg[lin // (shape[0] * shape[1])]
-        else:
-            cell_floor = floor_arg.reshape(-1)[lin]
-        part = partition(flat[lin], cell_floor, self._coords_of)
         self._rooms, self._floors = part.rooms, part.floors
         self._room_index, self._floor_index = part.room_index, part.floor_index
         self._room_floor = part.room_floor
@@ -284,9 +342,17 @@ class World:
         if not (1 <= x <= nx and 1 <= y <= ny and 1 <= z <= nz):
             shown = ", ".join(limits.format_int(v) for v in coords)
             raise CellError(f"{what} ({shown}) is out of bounds (1..{nx}, 1..{ny}, 1..{nz})")
-        if self._room_zyx[z - 1, y - 1, x - 1] == 0:
+        if self._free_index(x, y, z) < 0:
             raise CellError(f"{what} ({x}, {y}, {z}) is a wall")
         return (x, y, z)
+
+    def _free_index(self, x: int, y: int, z: int) -> int:
+        """The free-cell index of an in-bounds cell, -1 for a wall."""
+        nx, ny, _ = self._shape
+        v = (z - 1) * nx * ny + (y - 1) * nx + (x - 1)
+        lin = self._lin
+        i = int(lin.searchsorted(v))
+        return i if i < lin.shape[0] and int(lin[i]) == v else -1
 
     def _check_place(self, name: str, place: Place) -> Place:
         for r in place.rooms:
@@ -402,7 +468,18 @@ class World:
 
     @property
     def room_grid(self) -> np.ndarray:
-        """int32 [Z, Y, X] (read-only): room number of every cell, 0 on walls."""
+        """int32 [Z, Y, X] (read-only): room number of every cell, 0 on walls.
+
+        A generated grid keeps only its free cells; its room grid is built here on first
+        use (4 bytes per grid cell) and kept.
+        """
+        if self._room_zyx is None:
+            nx, ny, nz = self._shape
+            grid = np.zeros(nz * ny * nx, dtype=np.int32)
+            grid[self._lin] = np.asarray(self._rooms, dtype=np.int32)[self._room_index]
+            grid = grid.reshape(nz, ny, nx)
+            grid.setflags(write=False)
+            self._room_zyx = grid
         return self._room_zyx
 
     def _coords_of(self, i: int) -> Cell:
@@ -441,9 +518,7 @@ class World:
             CellError: If the cell is out of bounds or a wall.
         """
         x, y, z = self._check_cell(cell)
-        nx, ny, _ = self._shape
-        v = (z - 1) * nx * ny + (y - 1) * nx + (x - 1)
-        return int(np.searchsorted(self._lin, v))
+        return self._free_index(x, y, z)
 
     def cell_at(self, index: int) -> Cell:
         """The (x, y, z) cell of a free-cell index.
@@ -729,7 +804,8 @@ class World:
             and self._start == other._start
             and self._slip == other._slip
             and self._places == other._places
-            and np.array_equal(self._room_zyx, other._room_zyx)
+            and np.array_equal(self._lin, other._lin)
+            and np.array_equal(self._room_index, other._room_index)
             and self._rooms == other._rooms
             and self._floors == other._floors
             and np.array_equal(self._room_floor, other._room_floor)
