@@ -33,7 +33,8 @@ from apmdp.errors import (
 )
 
 if TYPE_CHECKING:
-    from apmdp.ltl import Formula
+    from apmdp.env.world import World
+    from apmdp.ltl import Formula, PlanningAutomaton
     from apmdp.plan import PlanResult
 
 __all__ = [
@@ -59,7 +60,7 @@ SCHEMA = "apmdp.plan/2"
 
 
 # -- shared by plan, fly, world and automaton ------------------------------------------------
-def resolve_world(spec: str) -> Any:
+def resolve_world(spec: str) -> World:
     """A world named on the command line (the same specs as ``apmdp bench``).
 
     Args:
@@ -211,7 +212,7 @@ def refused(exc: CoverageError) -> int:
 
 
 def resolve_task(
-    command: str | None, ltl_text: str | None, world: Any, model: str | None
+    command: str | None, ltl_text: str | None, world: World, model: str | None
 ) -> TaskSource:
     """Turn the command or ``--ltl`` into a formula over the world's names (parsed once).
 
@@ -265,7 +266,7 @@ def resolve_task(
     )
 
 
-def world_summary(world: Any) -> dict[str, Any]:
+def world_summary(world: World) -> dict[str, Any]:
     """The world part of the JSON document."""
     return {
         "name": world.name,
@@ -300,7 +301,7 @@ def format_moves(cells: list[tuple[int, int, int]], actions: list[str]) -> list[
     return out
 
 
-def automaton_summary(automaton: Any) -> dict[str, Any]:
+def automaton_summary(automaton: PlanningAutomaton) -> dict[str, Any]:
     """The automaton part of the JSON document: states, edges and self-loops with guards."""
     return {
         "states": int(automaton.n_states),
@@ -320,12 +321,12 @@ def automaton_summary(automaton: Any) -> dict[str, Any]:
 
 
 def task_automaton(
-    world: Any,
+    world: World | None,
     formula: Formula | str,
     *,
     max_states: int | None = None,
     time_limit: float | None = None,
-) -> Any:
+) -> PlanningAutomaton:
     """The planning automaton of a formula over the world's letters.
 
     Args:
@@ -399,7 +400,7 @@ def add_budget_arguments(p: argparse.ArgumentParser) -> None:
 
 
 # -- apmdp plan ------------------------------------------------------------------------------
-def plan_document(source: TaskSource, world: Any, result: PlanResult) -> dict[str, Any]:
+def plan_document(source: TaskSource, world: World, result: PlanResult) -> dict[str, Any]:
     """The ``--json`` document of one ``apmdp plan`` run (schema :data:`SCHEMA`).
 
     It only renders: the automaton is ``result.task``'s, the check ``result.check`` (run
@@ -506,7 +507,7 @@ def _print_text(doc: dict[str, Any], out: Any) -> None:
         print(f"{'':<13}fallback: {fb}", file=out)
 
 
-def _pictures(args: argparse.Namespace, world: Any, doc: dict[str, Any]) -> list[Output]:
+def _pictures(args: argparse.Namespace, world: World, doc: dict[str, Any]) -> list[Output]:
     cells = [tuple(c) for c in doc["cells"]] if doc["status"] == "solved" else None
     title = f"{world.name}: {doc['formula']}"
     outputs: list[Output] = []

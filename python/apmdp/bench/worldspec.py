@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from apmdp._messages import quote
 from apmdp.errors import InvalidArgumentError
+
+if TYPE_CHECKING:
+    from apmdp.env.world import World
 
 __all__ = ["GRID_SPEC", "load_world"]
 
@@ -17,7 +20,7 @@ GRID_SPEC = re.compile(r"^grid:(\d+)x(\d+)x(\d+):(\d+)(?::(shaft|stairs|open))?$
 _MAX_DIGITS = 9
 
 
-def load_world(spec: str) -> Any:
+def load_world(spec: str) -> World:
     """The world a benchmark spec names.
 
     Args:
