@@ -392,3 +392,22 @@ def test_hierarchy_accessors():
     with pytest.raises(UnknownPlaceError, match="room 99"):
         w.room_graph().neighbours(99)
     assert not w.room_index.flags.writeable and not w.successor_table().flags.writeable
+
+
+def test_cell_indices_match_index_of() -> None:
+    from apmdp import worlds
+    from apmdp.errors import WorldError
+
+    for w in (worlds.get("e1"), worlds.grid(2, 2, 2, 3, internal_walls=True, connection="stairs")):
+        nx, ny, nz = w.shape
+        pts = np.array(
+            [(x, y, z) for x in range(nx + 2) for y in range(ny + 2) for z in range(nz + 2)]
+        )
+        got = w.cell_indices(pts)
+        assert got.dtype == np.int64 and got.shape == (pts.shape[0],)
+        for p, g in zip(pts.tolist(), got.tolist(), strict=True):
+            assert g == (w.index_of(tuple(p)) if w.is_free(tuple(p)) else -1)
+        with pytest.raises(WorldError, match=r"shape \[k, 3\]"):
+            w.cell_indices([1, 2, 3])
+        with pytest.raises(WorldError, match="integer array"):
+            w.cell_indices([[1.5, 1, 1]])

@@ -324,6 +324,12 @@ class World:
         return s
 
     def _check_cell(self, cell: object, what: str = "cell") -> Cell:
+        if type(cell) is tuple and len(cell) == 3:  # the common case, checked cheaply
+            x, y, z = cell
+            if type(x) is int and type(y) is int and type(z) is int:
+                nx, ny, nz = self._shape
+                if 0 < x <= nx and 0 < y <= ny and 0 < z <= nz and self._free_index(x, y, z) >= 0:
+                    return cell
         coords: list[int] = []
         if isinstance(cell, Iterable) and not isinstance(cell, (str, bytes)):
             for v in cell:
@@ -519,6 +525,31 @@ class World:
         """
         x, y, z = self._check_cell(cell)
         return self._free_index(x, y, z)
+
+    def cell_indices(self, cells: object) -> np.ndarray:
+        """Free-cell indices of many cells at once, -1 where a cell is a wall or outside.
+
+        Vectorised (one search over the sorted free cells): no world-sized array is built.
+
+        Args:
+            cells: integer array-like of shape [k, 3], 1-based (x, y, z).
+
+        Returns:
+            int64 [k].
+
+        Raises:
+            WorldError: ``cells`` is not an integer array of shape [k, 3].
+        """
+        arr = as_int_array(cells, "cells")
+        if arr.ndim != 2 or arr.shape[1] != 3:
+            raise WorldError(f"cells must have shape [k, 3], got {arr.shape}")
+        nx, ny, nz = self._shape
+        at = arr.astype(np.int64) - 1
+        inside = ((at >= 0) & (at < np.array([nx, ny, nz]))).all(axis=1)
+        v = np.where(inside, at[:, 2] * (nx * ny) + at[:, 1] * nx + at[:, 0], 0)
+        lin = self._lin
+        i = np.minimum(np.searchsorted(lin, v), lin.shape[0] - 1)
+        return np.where(inside & (lin[i] == v), i, -1).astype(np.int64)
 
     def cell_at(self, index: int) -> Cell:
         """The (x, y, z) cell of a free-cell index.
