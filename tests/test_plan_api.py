@@ -360,3 +360,12 @@ def test_start_state_is_validated(e1) -> None:
 def test_check_plan_false_leaves_no_report(e1) -> None:
     res = apmdp.plan(e1, "F room_5", check_plan=False)
     assert res.solved and res.check is None and "check" not in res.stats.seconds
+
+
+def test_json_path_outcomes_are_words(e1) -> None:
+    # the JSON form keeps the outcome in words ("failed at edge i"), the enum beside it
+    res = apmdp.plan(e1, "!room_6 U floor_2", method="apmdp")
+    path = res.stats.paths[0]
+    assert path.outcome == "failed" and path.failed_edge == 0
+    row = json.loads(res.to_json())["stats"]["paths"][0]
+    assert row["outcome"] == "failed at edge 0" and row["failed_edge"] == 0

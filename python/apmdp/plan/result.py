@@ -193,9 +193,16 @@ class PlanResult:
     def to_dict(self) -> dict[str, Any]:
         """The result as plain JSON-compatible data (the policy is left out).
 
-        ``task`` is the task's LTL text (:attr:`task_text`).
+        ``task`` is the task's LTL text (:attr:`task_text`). Each of ``stats.paths`` has its
+        ``outcome`` in words as the JSON document has always had it (``"solved"``,
+        ``"solved after hand-off repair"``, ``"failed at edge i"``; see
+        :meth:`PathOutcome.describe`) and ``failed_edge`` beside it.
         """
         stats = asdict(self.stats)
+        stats["paths"] = [
+            {**row, "outcome": path.describe()}
+            for row, path in zip(stats["paths"], self.stats.paths, strict=True)
+        ]
         return {
             "status": self.status.value,
             "task": self.task_text,
