@@ -53,6 +53,8 @@ DEFAULT_LOCAL_STATES = 1 << 19
 DEFAULT_LABELLINGS = 64
 #: Worlds whose planning context is kept (least recently planned on dropped first).
 MAX_WORLDS = 8
+#: Guards kept per labelling (the cache is emptied when it would hold more).
+MAX_GUARDS = 1024
 
 
 @dataclass(frozen=True)
@@ -116,6 +118,25 @@ class LocalRoom:
         return got
 
 
+class Labelling:
+    """What the context keeps per cell labelling: its blocks' letters and its guards.
+
+    Attributes:
+        ref: the labelling array (weakly: the entry is valid while it is alive).
+        lb: the blocks' letters.
+        weights: int64 [n_letters], ``2**letter`` (a letter mask's bit set is one dot).
+        guards: the guards over this labelling by bit set (at most :data:`MAX_GUARDS`).
+    """
+
+    __slots__ = ("guards", "lb", "ref", "weights")
+
+    def __init__(self, ref: weakref.ref[np.ndarray], lb: LetterBlocks) -> None:
+        self.ref = ref
+        self.lb = lb
+        self.weights = np.left_shift(np.int64(1), np.arange(lb.n_letters, dtype=np.int64))
+        self.guards: dict[int, LetterGuard] = {}
+
+
 def _index_dtype(n: int) -> type[np.signedinteger]:
     return np.int32 if n < 2**31 else np.int64
 
@@ -158,8 +179,7 @@ class PlanningContext:
         self._pred: tuple[np.ndarray, np.ndarray] | None = None
         self._children: dict[tuple[int, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
         self._children = {}
-        self._letters: OrderedDict[int, tuple[weakref.ref[np.ndarray], LetterBlocks]]
-        self._letters = OrderedDict()
+        self._letters: OrderedDict[int, Labelling] = OrderedDict()
         self.build_seconds = 0.0
 
     # ------------------------------------------------------------------ shared models
@@ -283,6 +303,23 @@ class PlanningContext:
             got = self._children[key] = (goal, stay, avoid)
         return got
 
+    def _labelling(self, letter_of_cell: np.ndarray, n_letters: int) -> Labelling | None:
+        """The cache entry of one cell labelling (LRU; ``None`` past the bit-set size)."""
+        if n_letters > MAX_BIT_LETTERS:
+            return None
+        key = id(letter_of_cell)
+        hit = self._letters.get(key)
+        if hit is not None and hit.ref() is letter_of_cell:
+            self._letters.move_to_end(key)
+            return hit
+        entry = Labelling(
+            weakref.ref(letter_of_cell), letter_blocks(self.hierarchy, letter_of_cell, n_letters)
+        )
+        self._letters[key] = entry
+        while len(self._letters) > self.max_labellings:
+            self._letters.popitem(last=False)
+        return entry
+
     def letter_blocks(self, letter_of_cell: np.ndarray, n_letters: int) -> LetterBlocks | None:
         """The letters of every block for one cell labelling (LRU per labelling array).
 
@@ -291,29 +328,29 @@ class PlanningContext:
         propositions share it (the cache holds the array weakly). ``None`` for alphabets
         over :data:`~apmdp.plan.guards.MAX_BIT_LETTERS` letters.
         """
-        if n_letters > MAX_BIT_LETTERS:
-            return None
-        key = id(letter_of_cell)
-        hit = self._letters.get(key)
-        if hit is not None and hit[0]() is letter_of_cell:
-            self._letters.move_to_end(key)
-            return hit[1]
-        lb = letter_blocks(self.hierarchy, letter_of_cell, n_letters)
-        self._letters[key] = (weakref.ref(letter_of_cell), lb)
-        while len(self._letters) > self.max_labellings:
-            self._letters.popitem(last=False)
-        return lb
+        entry = self._labelling(letter_of_cell, n_letters)
+        return None if entry is None else entry.lb
 
     def guard(self, letters: np.ndarray, letter_of_cell: np.ndarray) -> Guard:
         """The cells whose letter is in ``letters`` (bool per letter), answered per block.
 
-        A :class:`~apmdp.plan.guards.LetterGuard` over the labelling's blocks' letters; a
-        :class:`~apmdp.plan.guards.MaskGuard` for alphabets too large for bit sets.
+        A :class:`~apmdp.plan.guards.LetterGuard` over the labelling's blocks' letters,
+        kept with the labelling: what it derives (the levels that determine it, its
+        blocks) is a function of the letters and the world only, so every planning call
+        over the labelling shares it. A :class:`~apmdp.plan.guards.MaskGuard` for
+        alphabets too large for bit sets.
         """
-        lb = self.letter_blocks(letter_of_cell, int(letters.shape[0]))
-        if lb is None:
+        entry = self._labelling(letter_of_cell, int(letters.shape[0]))
+        if entry is None:
             return MaskGuard(self.hierarchy, letters[letter_of_cell])
-        return LetterGuard(self.hierarchy, letters, letter_of_cell, lb)
+        bits = int(letters @ entry.weights)
+        got = entry.guards.get(bits)
+        if got is None:
+            if len(entry.guards) >= MAX_GUARDS:
+                entry.guards.clear()
+            got = LetterGuard(self.hierarchy, letters, letter_of_cell, entry.lb, bits=bits)
+            entry.guards[bits] = got
+        return got
 
     @property
     def cached_labellings(self) -> int:

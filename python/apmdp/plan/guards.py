@@ -24,10 +24,20 @@ import numpy as np
 
 from apmdp.env.hierarchy import Hierarchy
 
-__all__ = ["MAX_BIT_LETTERS", "Guard", "LetterBlocks", "LetterGuard", "MaskGuard", "letter_blocks"]
+__all__ = [
+    "KEPT_MASK_CELLS",
+    "MAX_BIT_LETTERS",
+    "Guard",
+    "LetterBlocks",
+    "LetterGuard",
+    "MaskGuard",
+    "letter_blocks",
+]
 
 #: Largest alphabet :class:`LetterBlocks` handles (letters as bits of an int64).
 MAX_BIT_LETTERS = 62
+#: Largest world whose cell masks a :class:`LetterGuard` keeps once built (1 MB).
+KEPT_MASK_CELLS = 1 << 20
 
 
 def _key(mask: np.ndarray) -> bytes:
@@ -221,6 +231,7 @@ class LetterGuard:
         "_mixed",
         "_source",
         "bits",
+        "derived",
         "h",
         "lb",
         "letter_of_cell",
@@ -254,6 +265,9 @@ class LetterGuard:
         self._inside_at: dict[int, np.ndarray] = {} if within is None else {within[0]: within[1]}
         self._mixed: dict[tuple[int, int], np.ndarray] = {}
         self._source: LetterGuard = self
+        #: What the level solver derives from this guard and another (by the other's key):
+        #: kept with the guard, which the planning context shares between calls.
+        self.derived: dict[Hashable, object] = {}
 
     @property
     def unrestricted(self) -> bool:
@@ -323,13 +337,19 @@ class LetterGuard:
 
     @property
     def mask(self) -> np.ndarray:
-        """The set over every cell, bool [n_cells] (built on first use)."""
-        if self._mask is None:
-            m = self.letters[self.letter_of_cell]
-            if self.within is not None:
-                m &= self.within[1][self.h.block_of_cell(self.within[0])]
+        """The set over every cell, bool [n_cells] (built on first use).
+
+        Kept with the guard up to :data:`KEPT_MASK_CELLS` cells (a guard may be shared
+        by many planning calls); beyond, built again for each level-0 solve that asks.
+        """
+        if self._mask is not None:
+            return self._mask
+        m = self.letters[self.letter_of_cell]
+        if self.within is not None:
+            m &= self.within[1][self.h.block_of_cell(self.within[0])]
+        if m.shape[0] <= KEPT_MASK_CELLS:
             self._mask = m
-        return self._mask
+        return m
 
     def has(self, cell: int) -> bool:
         """Whether ``cell`` is in the set."""

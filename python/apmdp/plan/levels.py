@@ -34,7 +34,7 @@ from apmdp.plan.guards import Guard, LetterGuard, MaskGuard
 from apmdp.plan.level0 import CellSolver
 from apmdp.plan.refine import AbstractPlan, Holes, HopRefinement, Refinement
 from apmdp.plan.result import PlanStats
-from apmdp.plan.solver import Solver
+from apmdp.plan.solver import Hop, Solver
 from apmdp.plan.subproblem import Memo, Segment, SubProblem, block_key, blocks_key
 
 __all__ = ["LevelSolver"]
@@ -83,6 +83,8 @@ class LevelSolver:
         self.memo: Memo = {}
         self.cells = CellSolver(ctx.cell_mdp, ctx.n_cells, ctx.succ, solver, stats, self.memo)
         self._landmarks: dict[tuple[int, int], tuple[Guard, Guard, _Landmark | None]] = {}
+        #: Per (room, room2), the starts of the memoised hops between them.
+        self._room_starts: dict[tuple[int, int], list[int]] = {}
 
     # ------------------------------------------------------------------ levels >= 1
 
@@ -225,6 +227,8 @@ class LevelSolver:
             if hs is None or hg is None:
                 goal_l, avoid_l = local.hop_masks(block2)
                 seg = self.in_room(start, local, goal_l, avoid_l, nonempty=True)
+                self._remember_hop(block, block2, start, seg)
+                return seg
             else:
                 stay_here = hs.at(local.cells)
                 goal_l = (local.rooms == block2) & (stay_here | hg.at(local.cells))
@@ -255,34 +259,80 @@ class LevelSolver:
         return seg
 
     def room_hops(self, start: int, rooms: list[int]) -> Segment | None:
-        """The hops of a room plan, each on its room's local model (see :meth:`hop`).
+        """The hops of a room plan, each on its room's local model, in one core call.
 
         The same sub-problems, memo entries and counts as calling :meth:`hop` for each
-        abstract action in turn, in one loop.
+        abstract action in turn: the hops not in the memo are solved as one chain
+        (:meth:`~apmdp.plan.solver.Solver.reach_chain`), which stops before a hop whose
+        start is memoised; that hop is taken from the memo and the chain goes on.
         """
         memo = self.memo
         stats = self.stats
-        local_room = self.ctx.local_room
+        used = stats.levels_used
+        pairs = list(pairwise(rooms))
         cells: list[int] = [start]
         actions: list[int] = []
         at = start
-        for b, b2 in pairwise(rooms):
-            sub = SubProblem(0, at, block_key(1, b2), block_key(1, b))
-            part = memo.get(sub, _MISSING)
-            if part is _MISSING:
-                local = local_room(b)
-                goal_l, avoid_l = local.hop_masks(b2)
-                part = self.in_room(at, local, goal_l, avoid_l, nonempty=True)
-                memo[sub] = part
-            else:
+        i = 0
+        while i < len(pairs):
+            b, b2 = pairs[i]
+            part = memo.get(SubProblem(0, at, block_key(1, b2), block_key(1, b)), _MISSING)
+            if part is not _MISSING:
                 stats.memo_hits += 1
-            if part is None:
+                if part is None:
+                    return None
+                assert isinstance(part, Segment)
+                cells.extend(part.cells[1:])
+                actions.extend(part.actions)
+                at = part.cells[-1]
+                i += 1
+                continue
+            rest = pairs[i:]
+            chain = self.solver.reach_chain(
+                [self._hop_model(b, b2) for b, b2 in rest], at, stop_at=self._stops(rest)
+            )
+            ends = chain.ends
+            used["0"] = used.get("0", 0) + len(ends) + (chain.failed is not None)
+            a = 0
+            for j, e in enumerate(ends):
+                b, b2 = rest[j]
+                seg = Segment(tuple(chain.cells[a : e + 1]), tuple(chain.actions[a:e]))
+                self._remember_hop(b, b2, chain.cells[a], seg)
+                a = e
+            if chain.failed is not None:
+                b, b2 = rest[chain.failed]
+                self._remember_hop(b, b2, chain.cells[a], None)
                 return None
-            assert isinstance(part, Segment)
-            cells.extend(part.cells[1:])
-            actions.extend(part.actions)
+            cells.extend(chain.cells[1:])
+            actions.extend(chain.actions)
             at = cells[-1]
+            i += len(ends)
         return Segment(tuple(cells), tuple(actions))
+
+    def _hop_model(self, room: int, room2: int) -> Hop:
+        """The hop "reach ``room2``, stay in ``room``" on the room's local model."""
+        local = self.ctx.local_room(room)
+        goal, avoid = local.hop_masks(room2)
+        return Hop(local.mdp, goal, avoid, local.cells)
+
+    def _stops(self, pairs: list[tuple[int, int]]) -> list[np.ndarray | None] | None:
+        """Per hop after the first, the starts memoised for its rooms (``None``: none)."""
+        starts = self._room_starts
+        stops: list[np.ndarray | None] = [None]
+        found = False
+        for pair in pairs[1:]:
+            got = starts.get(pair)
+            if got:
+                stops.append(np.array(got, dtype=np.int64))
+                found = True
+            else:
+                stops.append(None)
+        return stops if found else None
+
+    def _remember_hop(self, room: int, room2: int, start: int, seg: Segment | None) -> None:
+        """Memoise a room hop (no holes), and its start for the chains' stops."""
+        self.memo[SubProblem(0, start, block_key(1, room2), block_key(1, room))] = seg
+        self._room_starts.setdefault((room, room2), []).append(start)
 
     def _hop_down(self, level: int, start: int, block: int, block2: int) -> Segment | None:
         """Reach ``block2`` staying in ``block`` (level >= 2) on the blocks one level down.
@@ -336,10 +386,18 @@ class LevelSolver:
         ``None`` when the abstraction does not apply: no goal cell, a room-determined
         goal, or a goal room with a cell that is neither goal nor stay.
         """
-        pair = (id(goal), id(stay))
-        hit = self._landmarks.get(pair)
-        if hit is not None and hit[0] is goal and hit[1] is stay:
-            return hit[2]
+        shared = isinstance(goal, LetterGuard) and isinstance(stay, LetterGuard)
+        if shared:
+            # Kept with the (shared) guard: a function of the two guards only.
+            assert isinstance(goal, LetterGuard) and isinstance(stay, LetterGuard)
+            found = goal.derived.get(("landmark", stay.key), _MISSING)
+            if found is not _MISSING:
+                return found  # type: ignore[return-value]
+        else:
+            pair = (id(goal), id(stay))
+            hit = self._landmarks.get(pair)
+            if hit is not None and hit[0] is goal and hit[1] is stay:
+                return hit[2]
         h = self.h
         view = None
         if goal.nonempty() and not goal.determines(1):
@@ -370,7 +428,10 @@ class LevelSolver:
                 while level < h.top and igr.determines(level + 1):
                     level += 1
                 view = _Landmark(goal_rooms, igr, outside, level)
-        self._landmarks[pair] = (goal, stay, view)
+        if isinstance(goal, LetterGuard) and isinstance(stay, LetterGuard):
+            goal.derived[("landmark", stay.key)] = view
+        else:
+            self._landmarks[(id(goal), id(stay))] = (goal, stay, view)
         return view
 
     def _landmark(self, start: int, goal: Guard, stay: Guard) -> Segment | None:
