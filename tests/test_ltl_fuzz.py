@@ -11,32 +11,14 @@ from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from apmdp.errors import ParseError  # noqa: E402
-from apmdp.ltl import (  # noqa: E402
-    FALSE,
-    TRUE,
-    And,
-    Equiv,
-    F,
-    Formula,
-    G,
-    Implies,
-    M,
-    Not,
-    Or,
-    R,
-    U,
-    W,
-    X,
-    Xor,
-    holds,
-    parse,
-    prop,
-)
+from apmdp.ltl import FALSE, TRUE, Formula, holds, parse, prop  # noqa: E402
+from apmdp.ltl.formula import BINARY as BINARY_OPS  # noqa: E402
+from apmdp.ltl.formula import UNARY as UNARY_OPS  # noqa: E402
 
 NAMES = st.sampled_from(["a", "b", "c", "red_room", "landmark_1", "x y", "X", "true_"])
 LEAVES = st.one_of(NAMES.map(prop), st.just(TRUE), st.just(FALSE))
-UNARY: list[Callable[[Formula], Formula]] = [Not, X, F, G]
-BINARY: list[Callable[[Formula, Formula], Formula]] = [And, Or, Implies, Equiv, Xor, U, R, W, M]
+UNARY: list[Callable[[Formula], Formula]] = list(UNARY_OPS.values())
+BINARY: list[Callable[[Formula, Formula], Formula]] = list(BINARY_OPS.values())
 
 
 def _extend(children: st.SearchStrategy[Formula]) -> st.SearchStrategy[Formula]:

@@ -14,12 +14,14 @@ from __future__ import annotations
 import hashlib
 import re
 import weakref
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 __all__ = [
+    "BINARY",
     "FALSE",
     "TRUE",
+    "UNARY",
     "And",
     "Equiv",
     "F",
@@ -395,90 +397,97 @@ def X(a: Formula) -> Formula:  # noqa: N802
     return Formula._make("X", (a,))
 
 
+def _fold(op: str, a: Formula, dual: str, absorbs: str, joins: str) -> Formula:
+    """``F`` (dual ``G``, absorbing ``U``, joining ``M``) and ``G`` (the duals).
+
+    ``F F a = F a``, ``F G F a = G F a``, ``F (a U b) = F b``, ``F (a M b) = F (a & b)``;
+    ``G`` likewise with ``R`` and ``W`` (``G (a W b) = G (a | b)``); constants stay.
+    """
+    if a is TRUE or a is FALSE or a.op == op or (a.op == dual and a.args[0].op == op):
+        return a
+    if a.op == absorbs:
+        return _fold(op, a.args[1], dual, absorbs, joins)
+    if a.op == joins:
+        both = (And if op == "F" else Or)(a.args[0], a.args[1])
+        return _fold(op, both, dual, absorbs, joins)
+    return Formula._make(op, (a,))
+
+
 def F(a: Formula) -> Formula:  # noqa: N802
     """Eventually: ``F F a = F a``, ``F G F a = G F a``, constants."""
-    if a is TRUE or a is FALSE or a.op == "F":
-        return a
-    if a.op == "G" and a.args[0].op == "F":
-        return a
-    if a.op == "U":  # F (a U b) = F b
-        return F(a.args[1])
-    if a.op == "M":  # F (a M b) = F (a & b)
-        return F(And(a.args[0], a.args[1]))
-    return Formula._make("F", (a,))
+    return _fold("F", a, "G", "U", "M")
 
 
 def G(a: Formula) -> Formula:  # noqa: N802
     """Always: ``G G a = G a``, ``G F G a = F G a``, constants."""
-    if a is TRUE or a is FALSE or a.op == "G":
-        return a
-    if a.op == "F" and a.args[0].op == "G":
-        return a
-    if a.op == "R":  # G (a R b) = G b
-        return G(a.args[1])
-    if a.op == "W":  # G (a W b) = G (a | b)
-        return G(Or(a.args[0], a.args[1]))
-    return Formula._make("G", (a,))
+    return _fold("G", a, "F", "R", "W")
+
+
+def _until(op: str, a: Formula, b: Formula, stop: Formula, fold: Callable[..., Formula]) -> Formula:
+    """``U`` (``stop`` false, ``fold`` F) and its dual ``R`` (``stop`` true, ``fold`` G).
+
+    ``b`` when ``b`` is a constant, ``a`` is ``stop`` or ``a`` is ``b``; ``fold(b)`` when
+    ``a`` is the other constant; ``a U F b = F b`` and ``a R G b = G b``.
+    """
+    if b is TRUE or b is FALSE or a is stop or a is b:
+        return b
+    if a is TRUE or a is FALSE:
+        return fold(b)
+    if b.op == ("F" if op == "U" else "G") and a.op != op:
+        return b
+    return Formula._make(op, (a, b))
+
+
+def _weak(op: str, a: Formula, b: Formula, top: Formula, fold: Callable[..., Formula]) -> Formula:
+    """``W`` (``top`` true, ``fold`` G) and its dual ``M`` (``top`` false, ``fold`` F).
+
+    ``top`` when either operand is; ``b`` when ``a`` is the other constant or ``b``;
+    ``fold(a)`` when ``b`` is the other constant.
+    """
+    if b is top or a is top:
+        return top
+    if a is TRUE or a is FALSE or a is b:
+        return b
+    if b is TRUE or b is FALSE:
+        return fold(a)
+    return Formula._make(op, (a, b))
 
 
 def U(a: Formula, b: Formula) -> Formula:  # noqa: N802
     """Until (strong)."""
-    if b is TRUE or b is FALSE or a is FALSE or a is b:
-        return b
-    if a is TRUE:
-        return F(b)
-    if b.op == "F" and a.op != "U":  # a U F b = F b
-        return b
-    return Formula._make("U", (a, b))
+    return _until("U", a, b, FALSE, F)
 
 
 def R(a: Formula, b: Formula) -> Formula:  # noqa: N802
     """Release (weak): ``b`` holds up to and including the first position where ``a`` does."""
-    if b is TRUE or b is FALSE or a is TRUE or a is b:
-        return b
-    if a is FALSE:
-        return G(b)
-    if b.op == "G" and a.op != "R":  # a R G b = G b
-        return b
-    return Formula._make("R", (a, b))
+    return _until("R", a, b, TRUE, G)
 
 
 def W(a: Formula, b: Formula) -> Formula:  # noqa: N802
     """Weak until: ``(a U b) | G a``."""
-    if b is TRUE or a is TRUE:
-        return TRUE
-    if a is FALSE or a is b:
-        return b
-    if b is FALSE:
-        return G(a)
-    return Formula._make("W", (a, b))
+    return _weak("W", a, b, TRUE, G)
 
 
 def M(a: Formula, b: Formula) -> Formula:  # noqa: N802
     """Strong release: ``b U (a & b)``."""
-    if b is FALSE or a is FALSE:
-        return FALSE
-    if a is TRUE or a is b:
-        return b
-    if b is TRUE:
-        return F(a)
-    return Formula._make("M", (a, b))
+    return _weak("M", a, b, FALSE, F)
 
 
-_BUILDERS: dict[str, Any] = {
-    OP_AP: None,
-    OP_NOT: Not,
+#: The constructors by operator token, sugar included (``->`` builds ``!a | b``, ``xor``
+#: builds ``!(a <-> b)``): what the parser and the random formulas build with.
+UNARY: dict[str, Callable[[Formula], Formula]] = {OP_NOT: Not, "X": X, "F": F, "G": G}
+BINARY: dict[str, Callable[[Formula, Formula], Formula]] = {
     OP_AND: And,
     OP_OR: Or,
+    "->": Implies,
     OP_EQUIV: Equiv,
-    "X": X,
-    "F": F,
-    "G": G,
+    "xor": Xor,
     "U": U,
     "R": R,
     "W": W,
     "M": M,
 }
+_BUILDERS: dict[str, Callable[..., Formula]] = {**UNARY, **BINARY}
 
 
 # ----------------------------------------------------------------------------- printers

@@ -2,47 +2,17 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from apmdp.errors import InvalidArgumentError
-from apmdp.ltl.formula import (
-    FALSE,
-    TRUE,
-    And,
-    Equiv,
-    F,
-    Formula,
-    G,
-    Implies,
-    M,
-    Not,
-    Or,
-    R,
-    U,
-    W,
-    X,
-    Xor,
-    prop,
-)
+from apmdp.ltl.formula import BINARY, FALSE, TRUE, UNARY, Formula, prop
 
 __all__ = ["OPERATORS", "random_formula"]
 
-_UNARY: dict[str, Callable[[Formula], Formula]] = {"!": Not, "X": X, "F": F, "G": G}
-_BINARY: dict[str, Callable[[Formula, Formula], Formula]] = {
-    "&": And,
-    "|": Or,
-    "->": Implies,
-    "<->": Equiv,
-    "xor": Xor,
-    "U": U,
-    "R": R,
-    "W": W,
-    "M": M,
-}
 #: Every operator :func:`random_formula` can draw.
-OPERATORS: tuple[str, ...] = (*_UNARY, *_BINARY)
+OPERATORS: tuple[str, ...] = (*UNARY, *BINARY)
 
 
 def random_formula(
@@ -74,7 +44,7 @@ def random_formula(
     if isinstance(depth, bool) or not isinstance(depth, int) or depth < 0:
         raise InvalidArgumentError(f"depth must be a non-negative int, got {depth!r}")
     ops = list(OPERATORS if operators is None else operators)
-    unknown = [o for o in ops if o not in _UNARY and o not in _BINARY]
+    unknown = [o for o in ops if o not in UNARY and o not in BINARY]
     if unknown or not ops:
         raise InvalidArgumentError(f"unknown operators {unknown!r}; choose from {OPERATORS}")
     if not 0.0 <= leaf_probability <= 1.0:
@@ -91,8 +61,8 @@ def random_formula(
                 return FALSE
             return atoms[int(gen.integers(len(atoms)))]
         op = ops[int(gen.integers(len(ops)))]
-        if op in _UNARY:
-            return _UNARY[op](draw(d - 1))
-        return _BINARY[op](draw(d - 1), draw(d - 1))
+        if op in UNARY:
+            return UNARY[op](draw(d - 1))
+        return BINARY[op](draw(d - 1), draw(d - 1))
 
     return draw(depth)

@@ -35,6 +35,14 @@ def _neg(f: Formula) -> Formula:
     return r
 
 
+def _equiv(a: Formula, b: Formula, negate: bool) -> Formula:
+    """The negation normal form of ``a <-> b`` (of its negation, ``a xor b``, if negate)."""
+    x, y, nx, ny = nnf(a), nnf(b), _neg(a), _neg(b)
+    if negate:
+        y, ny = ny, y
+    return Or(And(x, y), And(nx, ny))
+
+
 def _nnf(f: Formula, negate: bool) -> Formula:
     op, a = f.op, f.args
     if not negate:
@@ -43,9 +51,7 @@ def _nnf(f: Formula, negate: bool) -> Formula:
         if op == "!":
             return _neg(a[0])
         if op == "<->":
-            x, y = nnf(a[0]), nnf(a[1])
-            nx, ny = _neg(a[0]), _neg(a[1])
-            return Or(And(x, y), And(nx, ny))
+            return _equiv(a[0], a[1], False)
         return rebuild(op, tuple(nnf(x) for x in a))
     if op == "true":
         return FALSE
@@ -56,9 +62,7 @@ def _nnf(f: Formula, negate: bool) -> Formula:
     if op == "!":
         return nnf(a[0])
     if op == "<->":
-        x, y = nnf(a[0]), nnf(a[1])
-        nx, ny = _neg(a[0]), _neg(a[1])
-        return Or(And(x, ny), And(nx, y))
+        return _equiv(a[0], a[1], True)
     neg = tuple(_neg(x) for x in a)
     if op == "&":
         return Or(*neg)

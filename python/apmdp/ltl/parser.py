@@ -10,26 +10,7 @@ Precedence, lowest to highest: ``->`` ``<->`` (right-associative); ``|``; ``xor`
 from __future__ import annotations
 
 from apmdp.errors import ParseError
-from apmdp.ltl.formula import (
-    FALSE,
-    KEYWORDS,
-    TRUE,
-    And,
-    Equiv,
-    F,
-    Formula,
-    G,
-    Implies,
-    M,
-    Not,
-    Or,
-    R,
-    U,
-    W,
-    X,
-    Xor,
-    prop,
-)
+from apmdp.ltl.formula import BINARY, FALSE, KEYWORDS, TRUE, UNARY, Formula, prop
 
 __all__ = ["MAX_DEPTH", "MAX_LENGTH", "parse"]
 
@@ -76,16 +57,6 @@ _BIN = {
     "R": (5, True),
     "W": (5, True),
     "M": (5, True),
-}
-_PREFIX_BUILD = {"!": Not, "X": X, "F": F, "G": G}
-_BIN_BUILD = {
-    "->": Implies,
-    "<->": Equiv,
-    "xor": Xor,
-    "U": U,
-    "R": R,
-    "W": W,
-    "M": M,
 }
 
 _Token = tuple[str, object, int]  # kind, value, 0-based start offset
@@ -189,12 +160,7 @@ class _Parser:
                 entered += 3
             self.pos += 1
             right = self.expression(prec if right_assoc else prec + 1)
-            if value == "&":
-                left = And(left, right)
-            elif value == "|":
-                left = Or(left, right)
-            else:
-                left = _BIN_BUILD[value](left, right)
+            left = BINARY[value](left, right)
         self.depth -= entered
         return left
 
@@ -206,7 +172,7 @@ class _Parser:
             assert isinstance(value, str)
             operand = self.unary()
             self.depth -= 1
-            return _PREFIX_BUILD[value](operand)
+            return UNARY[value](operand)
         if kind == _ATOM:
             self.pos += 1
             assert isinstance(value, Formula)

@@ -292,8 +292,14 @@ class _NeedError(Exception):
 _Assign = dict[str, bool]
 
 
-def _literal(f: Formula, assign: _Assign) -> bool:
-    """Truth of a literal (``a`` or ``!a``) under a (partial) letter."""
+#: The operators whose truth at a position needs no progression: literals and constants.
+_PRESENT = frozenset({"ap", "!", "true", "false"})
+
+
+def _present(f: Formula, assign: _Assign) -> bool:
+    """Truth of a literal (``a`` or ``!a``) or a constant under a (partial) letter."""
+    if f.op == "true" or f.op == "false":
+        return f.op == "true"
     positive = f.op == "ap"
     name = f.name if positive else f.args[0].name
     assert name is not None
@@ -316,12 +322,8 @@ def prog(f: Formula, assign: _Assign, memo: dict[Formula, Dnf]) -> Dnf:
     if r is not None:
         return r
     op, a = f.op, f.args
-    if op == "ap" or op == "!":
-        r = D_TRUE if _literal(f, assign) else D_FALSE
-    elif op == "true":
-        r = D_TRUE
-    elif op == "false":
-        r = D_FALSE
+    if op in _PRESENT:
+        r = D_TRUE if _present(f, assign) else D_FALSE
     elif op == "&":
         r = D_TRUE
         for x in a:
@@ -354,32 +356,28 @@ def prog(f: Formula, assign: _Assign, memo: dict[Formula, Dnf]) -> Dnf:
 
 
 def const(f: Formula, assign: _Assign, memo: dict[Formula, bool]) -> bool:
-    """Truth of an NNF ``f`` on the constant word of a (partial) letter.
+    """Truth of an NNF ``f`` on the constant word of a (partial) letter (memoised).
 
-    Raises:
-        _NeedError: the letter leaves open a proposition the test reads.
+    On a constant word every suffix is the word itself: ``X F G`` drop, ``U R`` keep
+    their right operand, ``W`` is ``|`` and ``M`` is ``&``. A proposition the letter
+    leaves open raises ``_NeedError``.
     """
     r = memo.get(f)
-    if r is not None:
-        return r
-    op, a = f.op, f.args
-    if op == "ap" or op == "!":
-        r = _literal(f, assign)
-    elif op == "true":
-        r = True
-    elif op == "false":
-        r = False
-    elif op == "&" or op == "M":
-        r = all(const(x, assign, memo) for x in a)
-    elif op == "|" or op == "W":
-        r = any(const(x, assign, memo) for x in a)
-    elif op in ("X", "F", "G"):
-        r = const(a[0], assign, memo)
-    elif op in ("U", "R"):
-        r = const(a[1], assign, memo)
-    else:
-        raise AssertionError(f"needs negation normal form, got {op!r}")
-    memo[f] = r
+    if r is None:
+        op, a = f.op, f.args
+        if op in _PRESENT:
+            r = _present(f, assign)
+        elif op == "&" or op == "M":
+            r = all(const(x, assign, memo) for x in a)
+        elif op == "|" or op == "W":
+            r = any(const(x, assign, memo) for x in a)
+        elif op in ("X", "F", "G"):
+            r = const(a[0], assign, memo)
+        elif op in ("U", "R"):
+            r = const(a[1], assign, memo)
+        else:
+            raise AssertionError(f"needs negation normal form, got {op!r}")
+        memo[f] = r
     return r
 
 
