@@ -239,8 +239,7 @@ def _build(world: World, task: object, max_states: int, deadline: Deadline | Non
     if isinstance(task, Formula):
         formula = task
         props = sorted(formula.propositions)
-        world.check_propositions(props)
-        letters, letter_of_cell = world.letters(props)
+        letters, letter_of_cell = world.letters(props)  # UnknownPropositionError first
         remaining = None if deadline is None else max(0.0, deadline.remaining())
         automaton = to_automaton(formula, letters, max_states=max_states, time_limit=remaining)
         delta = np.asarray(automaton.delta)
@@ -248,8 +247,7 @@ def _build(world: World, task: object, max_states: int, deadline: Deadline | Non
         automaton = task
         formula = automaton.formula
         props = sorted(automaton.propositions)
-        world.check_propositions(props)
-        letters, letter_of_cell = world.letters(props)
+        letters, letter_of_cell = world.letters(props)  # UnknownPropositionError first
         columns = [automaton.letter_id(letter) for letter in letters]
         delta = np.asarray(automaton.delta)[:, columns]
     else:
@@ -264,7 +262,7 @@ def _build(world: World, task: object, max_states: int, deadline: Deadline | Non
         automaton=automaton,
         world=world,
         propositions=tuple(props),
-        letters=tuple(frozenset(x) for x in letters),
+        letters=tuple(letters),
         delta=delta,
         letter_of_cell=np.ascontiguousarray(letter_of_cell, dtype=np.int32),
         q0=int(automaton.initial),
