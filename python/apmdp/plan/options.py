@@ -43,9 +43,6 @@ class Method(StrEnum):
     PMDP = "pmdp"
     APMDP_LEVEL0 = "apmdp-level0"
 
-    def __str__(self) -> str:
-        return self.value
-
 
 class Objective(StrEnum):
     """What the planners' solves optimise.
@@ -56,9 +53,6 @@ class Objective(StrEnum):
 
     STEPS = "steps"
     PAPER = "paper"
-
-    def __str__(self) -> str:
-        return self.value
 
 
 class LevelRule(StrEnum):
@@ -74,9 +68,6 @@ class LevelRule(StrEnum):
     SYNTACTIC = "syntactic"
     LEVEL0 = "level0"
 
-    def __str__(self) -> str:
-        return self.value
-
 
 #: The level rules a caller may choose (``level0`` follows from the method and the slip).
 PUBLIC_LEVEL_RULES = (LevelRule.SEMANTIC, LevelRule.SYNTACTIC)
@@ -91,9 +82,6 @@ class Refine(StrEnum):
 
     HOP = "hop"
     CORRIDOR = "corridor"
-
-    def __str__(self) -> str:
-        return self.value
 
 
 def choice(name: str, value: object, enum: type[_E], allowed: tuple[_E, ...] = ()) -> _E:

@@ -25,9 +25,6 @@ class PlanStatus(StrEnum):
     UNSUPPORTED = "unsupported"
     BUDGET = "budget"
 
-    def __str__(self) -> str:
-        return self.value
-
 
 class PathStatus(StrEnum):
     """What became of one automaton path AP-MDP tried (a ``str`` enum)."""
@@ -35,9 +32,6 @@ class PathStatus(StrEnum):
     SOLVED = "solved"
     REPAIRED = "solved after hand-off repair"
     FAILED = "failed"
-
-    def __str__(self) -> str:
-        return self.value
 
 
 @dataclass
