@@ -18,6 +18,7 @@ PAPER_GOAL_REWARD: float
 PAPER_STAY_REWARD: float
 PAPER_FAIL_REWARD: float
 MAX_THREADS: int
+DEFAULT_MAX_PRODUCT_STATES: int
 
 @final
 class Mdp:
@@ -182,7 +183,7 @@ def extract_plan(
     start: int,
     stop: NDArray[np.bool_],
     *,
-    max_steps: int = 100,
+    max_steps: int | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.int64], bool]: ...
 def reach(
     mdp: Mdp,
@@ -210,7 +211,7 @@ def build_product(
     rejecting: NDArray[np.bool_],
     start: int,
     *,
-    max_states: int = 100000000,
+    max_states: int | None = None,
 ) -> tuple[Mdp, NDArray[np.uint32], NDArray[np.uint32], NDArray[np.bool_], NDArray[np.bool_]]: ...
 def _set_poll_hook(hook: Callable[[int], object] | None) -> None:
     """Test hook: ``hook(n)`` runs at every poll of the core (n = 1, 2, ... per call)."""

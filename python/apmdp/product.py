@@ -23,7 +23,7 @@ from apmdp.solve import _integer, _show
 __all__ = ["DEFAULT_MAX_PRODUCT_STATES", "Product", "build_product"]
 
 #: Default cap on the number of product states (an error beyond it, never a hang).
-DEFAULT_MAX_PRODUCT_STATES = 100_000_000
+DEFAULT_MAX_PRODUCT_STATES: int = _core.DEFAULT_MAX_PRODUCT_STATES
 #: Product states are 32-bit ids: a larger ``max_states`` is the same as this.
 _MAX_IDS = 2**32 - 2
 

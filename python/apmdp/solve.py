@@ -69,7 +69,9 @@ DEFAULT_PARALLEL_THRESHOLD: int = _STEPS.parallel_threshold
 #: Gauss-Seidel solves updating at least this many states run on a renumbered copy.
 DEFAULT_REORDER_THRESHOLD: int = _STEPS.reorder_threshold
 #: Default step cap of an extracted plan (the reference's 100).
-DEFAULT_MAX_PLAN_STEPS: int = _STEPS.max_plan_steps or 100
+DEFAULT_MAX_PLAN_STEPS: int = (
+    sys.maxsize if _STEPS.max_plan_steps is None else _STEPS.max_plan_steps
+)
 #: Most worker threads a solve accepts (``n_threads``; the core's ``MAX_THREADS``).
 MAX_THREADS: int = _core.MAX_THREADS
 
@@ -438,7 +440,7 @@ def extract_plan(
     start: int,
     *,
     stop: ArrayLike,
-    max_steps: int = 100,
+    max_steps: int = DEFAULT_MAX_PLAN_STEPS,
 ) -> Plan:
     """The most likely execution of ``policy`` from ``start``.
 

@@ -179,6 +179,9 @@ fn validate(
     Ok(n_q)
 }
 
+/// The default cap on product states of the bindings (an error beyond it, never a hang).
+pub const DEFAULT_MAX_PRODUCT_STATES: usize = 100_000_000;
+
 /// Builds the reachable product of `world` with `aut` from world state `s0`, breadth first
 /// (product ids in discovery order). `letters[s]` is the letter id of world state `s`.
 /// Fails with [`ModelError::TooLarge`] when more than `max_states` product states are

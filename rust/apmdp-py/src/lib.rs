@@ -36,6 +36,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("PAPER_STAY_REWARD", apmdp_core::PAPER_STAY_REWARD)?;
     m.add("PAPER_FAIL_REWARD", apmdp_core::PAPER_FAIL_REWARD)?;
     m.add("MAX_THREADS", apmdp_core::MAX_THREADS)?;
+    m.add(
+        "DEFAULT_MAX_PRODUCT_STATES",
+        apmdp_core::DEFAULT_MAX_PRODUCT_STATES,
+    )?;
     m.add_function(wrap_pyfunction!(product::build_product, m)?)?;
     m.add_function(wrap_pyfunction!(interrupt::set_poll_hook, m)?)?;
     Ok(())

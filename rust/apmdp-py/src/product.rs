@@ -21,7 +21,7 @@ type RawProduct<'py> = (
 
 /// Builds the product; `apmdp.build_product` documents the arguments.
 #[pyfunction]
-#[pyo3(signature = (world, letter_of_state, delta, q0, accepting, rejecting, start, *, max_states=100_000_000))]
+#[pyo3(signature = (world, letter_of_state, delta, q0, accepting, rejecting, start, *, max_states=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn build_product<'py>(
     py: Python<'py>,
@@ -32,8 +32,9 @@ pub fn build_product<'py>(
     accepting: PyReadonlyArray1<'_, bool>,
     rejecting: PyReadonlyArray1<'_, bool>,
     start: usize,
-    max_states: usize,
+    max_states: Option<usize>,
 ) -> PyResult<RawProduct<'py>> {
+    let max_states = max_states.unwrap_or(apmdp_core::DEFAULT_MAX_PRODUCT_STATES);
     let contiguous = |name: &str| argument_error(py, format!("{name} must be a contiguous array"));
     let letters = letter_of_state
         .as_slice()

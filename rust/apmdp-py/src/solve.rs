@@ -342,7 +342,7 @@ pub fn solve(
 
 /// The most likely execution of `policy` from `start` until a `stop` state or the cap.
 #[pyfunction]
-#[pyo3(signature = (mdp, policy, start, stop, *, max_steps=100))]
+#[pyo3(signature = (mdp, policy, start, stop, *, max_steps=None))]
 #[allow(clippy::type_complexity)]
 pub fn extract_plan<'py>(
     py: Python<'py>,
@@ -350,8 +350,9 @@ pub fn extract_plan<'py>(
     policy: PyReadonlyArray1<'_, i32>,
     start: usize,
     stop: PyReadonlyArray1<'_, bool>,
-    max_steps: usize,
+    max_steps: Option<usize>,
 ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, bool)> {
+    let max_steps = max_steps.unwrap_or(Options::default().max_plan_steps);
     let n = mdp.inner.n_states();
     let pol = state_slice(py, &policy, "policy", n)?;
     let st = state_slice(py, &stop, "stop", n)?;
