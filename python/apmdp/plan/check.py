@@ -1,11 +1,12 @@
 """The independent check of a plan: replay its moves, evaluate the formula on the trace.
 
 It uses neither automata nor the planners' data (nor their successor table): the moves
-are replayed on the world's room grid by the rule of ``World.step`` (a move out of bounds
-or into a wall stays), all at once; a plan that fails is replayed again move by move with
-``World.step``, which words the reason. The trace's labels are the world's own ``label``,
-and the formula is evaluated by the lasso evaluator of :mod:`apmdp.ltl` on the stutter
-word ``L(s0) ... L(sn) L(sn) ...`` (the robot holds its final cell).
+are replayed by the rule of ``World.step`` (a move out of bounds or into a wall stays),
+all at once, with the world's free-cell search (``World.cell_indices``); a plan that
+fails is replayed again move by move with ``World.step``, which words the reason. The
+trace's labels are the world's own ``label``, and the formula is evaluated by the lasso
+evaluator of :mod:`apmdp.ltl` on the stutter word ``L(s0) ... L(sn) L(sn) ...`` (the
+robot holds its final cell).
 """
 
 from __future__ import annotations
@@ -15,7 +16,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 from apmdp.env.actions import ACTIONS, DELTAS
 from apmdp.env.world import World
@@ -89,15 +89,6 @@ def _action_ids(actions: list[Any]) -> list[int] | None:
     return ids
 
 
-def _free(world: World, cells: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
-    """Which of the cells ``[k, 3]`` are in bounds and not walls (``World.is_free``)."""
-    inside = np.asarray(((cells >= 1) & (cells <= np.asarray(world.shape))).all(axis=1))
-    free = inside.copy()
-    x, y, z = (cells[inside] - 1).T
-    free[inside] = world.room_grid[z, y, x] != 0
-    return free
-
-
 def _replays(world: World, cells: list[Any], actions: list[Any]) -> bool:
     """Whether the plan replays, decided on arrays (False also for odd arguments).
 
@@ -111,10 +102,11 @@ def _replays(world: World, cells: list[Any], actions: list[Any]) -> bool:
         if type(c) is not tuple or len(c) != 3 or not all(type(v) is int for v in c):
             return False
     at = np.asarray(cells, dtype=np.int64)
-    if not _free(world, at[:1])[0]:
-        return False  # World.step raises on a start that is not a free cell
     moved = at[:-1] + DELTAS[ids]
-    nxt = np.where(_free(world, moved)[:, None], moved, at[:-1])
+    free = world.cell_indices(np.concatenate([at[:1], moved])) >= 0
+    if not free[0]:
+        return False  # World.step raises on a start that is not a free cell
+    nxt = np.where(free[1:, None], moved, at[:-1])
     return bool(np.array_equal(nxt, at[1:]))
 
 
@@ -181,7 +173,11 @@ def check(world: Any, plan: Any, formula: Formula | str) -> CheckReport:
         if reason:
             return CheckReport(False, False, False, reason)
         cells = [c for c in map(_cell, cells) if c is not None]  # replay checked them
-    labels = [world.label(c) for c in cells]
+    label: dict[tuple[int, int, int], frozenset[str]] = {}
+    for c in cells:
+        if c not in label:
+            label[c] = world.label(c)
+    labels = [label[c] for c in cells]
     columns = {
         p: np.fromiter((p in x for x in labels), bool, len(labels)) for p in formula.propositions
     }
