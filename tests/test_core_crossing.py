@@ -22,6 +22,7 @@ from apmdp import _core, worlds
 from apmdp.env import dynamics
 from apmdp.errors import InvalidArgumentError
 from apmdp.mdp import MDP
+from apmdp.plan.options import Objective as PlanObjective
 from apmdp.plan.result import PlanStats
 from apmdp.plan.solver import OBJECTIVES, Hop, Solver, SolverSettings
 from apmdp.solve import (
@@ -196,6 +197,7 @@ def test_paper_rewards_in_the_core_are_bit_identical() -> None:
 def test_options_and_names_are_the_cores() -> None:
     assert tuple(o.value for o in Objective) == _core.OBJECTIVES
     assert OBJECTIVES == _core.PLANNER_OBJECTIVES == ("steps", "paper")
+    assert tuple(o.value for o in PlanObjective) == OBJECTIVES  # the planners' options
     steps, paper = _core.options("steps"), _core.options("paper")
     assert (DEFAULT_TOL, DEFAULT_MAX_SWEEPS) == (steps.tol, steps.max_sweeps) == (1e-10, 10**6)
     assert (PAPER_TOL, PAPER_MAX_SWEEPS) == (paper.tol, paper.max_sweeps) == (1e-4, 50)
