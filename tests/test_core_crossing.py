@@ -141,6 +141,12 @@ def test_chain_stops_where_asked_and_counts_nothing_there() -> None:
     rest = Solver(SolverSettings(), stats).reach_chain(hops[1:], c.cells[c.ends[0]])
     assert part.cells + rest.cells[1:] == c.cells
     assert stats.backups == full.stats.backups
+    # A hop with no goal state fails without a solve; the hops before it stay.
+    empty = hops[1]._replace(goal=np.zeros_like(hops[1].goal))
+    before = stats.solves
+    failed = Solver(SolverSettings(), stats).reach_chain([hops[0], empty, *hops[2:]], cell)
+    assert failed.failed == 1 and failed.stopped is None and stats.solves == before + 1
+    assert failed.cells == c.cells[: c.ends[0] + 1] and failed.ends == c.ends[:1]
 
 
 def _discounted(
