@@ -19,13 +19,14 @@ from __future__ import annotations
 import multiprocessing
 from collections.abc import Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
 from typing import Any
 
 from apmdp.bench.tasks import BenchTask
 from apmdp.bench.worker import run_task
 from apmdp.errors import InvalidArgumentError, MissingDependencyError
 
-__all__ = ["EXECUTORS", "execute"]
+__all__ = ["EXECUTORS", "Execution", "execute"]
 
 #: Executor names accepted by :func:`execute`.
 EXECUTORS = ("processes", "ray")
@@ -135,24 +136,11 @@ def _ray(
             ray.shutdown()
 
 
-def execute(
-    world: Any,
-    tasks: Sequence[BenchTask],
-    *,
-    methods: Sequence[str],
-    objective: str,
-    options: Mapping[str, Any],
-    jobs: int = 1,
-    executor: str = "processes",
-    address: str | None = None,
-    world_spec: str | None = None,
-    repeat: int = 1,
-) -> Results:
-    """Run ``tasks`` and yield ``(task_index, rows)`` as each task finishes.
+@dataclass(frozen=True)
+class Execution:
+    """How a run's tasks are planned and where: the same for every task.
 
-    Args:
-        world: the world.
-        tasks: the tasks to run.
+    Attributes:
         methods: the planners, run in this order on every task.
         objective: the planners' objective.
         options: further keyword options of :func:`apmdp.plan` (the same for all methods).
@@ -161,14 +149,34 @@ def execute(
             process.
         executor: ``"processes"`` or ``"ray"``.
         address: the address of an existing Ray cluster (``ray`` only).
-        repeat: plan each task this many times per method and keep the fastest time.
         world_spec: the world's spec (see :func:`~apmdp.bench.worldspec.load_world`):
             workers rebuild the world from it; without it they get the world's file data.
+        repeat: plan each task this many times per method and keep the fastest time.
+    """
+
+    methods: tuple[str, ...]
+    objective: str
+    options: Mapping[str, Any] = field(default_factory=dict)
+    jobs: int = 1
+    executor: str = "processes"
+    address: str | None = None
+    world_spec: str | None = None
+    repeat: int = 1
+
+
+def execute(world: Any, tasks: Sequence[BenchTask], how: Execution) -> Results:
+    """Run ``tasks`` and yield ``(task_index, rows)`` as each task finishes.
+
+    Args:
+        world: the world.
+        tasks: the tasks to run.
+        how: the methods, objective, options, workers and executor.
 
     Raises:
-        InvalidArgumentError: a bad executor, ``jobs`` or ``address``.
+        InvalidArgumentError: a bad executor, ``jobs``, ``address`` or ``repeat``.
         MissingDependencyError: ``ray`` is asked for but not installed.
     """
+    executor, jobs, address, repeat = how.executor, how.jobs, how.address, how.repeat
     if executor not in EXECUTORS:
         raise InvalidArgumentError(
             f"executor is {executor!r}, expected one of {', '.join(EXECUTORS)}"
@@ -179,9 +187,9 @@ def execute(
         raise InvalidArgumentError(f"address {address!r} given but the executor is {executor!r}")
     if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
         raise InvalidArgumentError(f"repeat is {repeat!r}, expected a positive int")
-    args = (tuple(methods), objective, dict(options), repeat)
+    args = (tuple(how.methods), how.objective, dict(how.options), repeat)
     if executor == "ray":
-        return _ray(_payload(world, world_spec), tasks, args, jobs, address)
+        return _ray(_payload(world, how.world_spec), tasks, args, jobs, address)
     if jobs == 1:
         return _serial(world, tasks, args)
-    return _processes(_payload(world, world_spec), tasks, args, jobs)
+    return _processes(_payload(world, how.world_spec), tasks, args, jobs)

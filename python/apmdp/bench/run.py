@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from apmdp._messages import quote
-from apmdp.bench.executors import execute
+from apmdp.bench.executors import Execution, execute
 from apmdp.bench.files import (
     ordered,
     output_folder,
@@ -260,22 +260,9 @@ def run_benchmark(
             "python": platform.python_version(),
             "machine": f"{platform.machine()} {platform.system()}, {os.cpu_count()} CPUs",
         }
+        how = Execution(methods, objective, options, jobs, executor, address, world_spec, repeat)
         return _run_locked(
-            world,
-            out,
-            taskset,
-            settings,
-            methods=methods,
-            objective=objective,
-            options=options,
-            jobs=jobs,
-            executor=executor,
-            address=address,
-            world_spec=world_spec,
-            resume=resume,
-            progress=progress,
-            figures=figures,
-            repeat=repeat,
+            world, out, taskset, settings, how, resume=resume, progress=progress, figures=figures
         )
 
 
@@ -324,19 +311,13 @@ def _run_locked(
     out: Path,
     taskset: TaskSet,
     settings: dict[str, Any],
+    how: Execution,
     *,
-    methods: tuple[str, ...],
-    objective: str,
-    options: dict[str, Any],
-    jobs: int,
-    executor: str,
-    address: str | None,
-    world_spec: str | None,
     resume: bool,
     progress: bool,
     figures: bool,
-    repeat: int,
 ) -> BenchRun:
+    methods = how.methods
     rows = _resume_rows(out, settings, methods, resume)
     write_json_atomic(out / "run.json", settings)
     write_json_atomic(out / "tasks.json", taskset.to_json())
@@ -349,18 +330,7 @@ def _run_locked(
     todo = [t for t in taskset.tasks if t.index not in done]
     bar = _progress(len(taskset.tasks), len(done), progress, f"bench {settings['world']}")
     try:
-        results = execute(
-            world,
-            todo,
-            methods=methods,
-            objective=objective,
-            options=options,
-            jobs=jobs,
-            executor=executor,
-            address=address,
-            world_spec=world_spec,
-            repeat=repeat,
-        )
+        results = execute(world, todo, how)
         for _, task_rows in results:
             rows.extend(task_rows)
             rows = ordered(rows, methods)
