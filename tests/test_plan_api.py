@@ -369,3 +369,17 @@ def test_json_path_outcomes_are_words(e1) -> None:
     assert path.outcome == "failed" and path.failed_edge == 0
     row = json.loads(res.to_json())["stats"]["paths"][0]
     assert row["outcome"] == "failed at edge 0" and row["failed_edge"] == 0
+
+
+def test_option_enums_match_the_planners_vocabularies() -> None:
+    from apmdp.plan import METHODS, LevelRule, Method, Objective, PlanOptions, Refine
+    from apmdp.plan.solver import OBJECTIVES
+
+    assert tuple(o.value for o in Objective) == tuple(OBJECTIVES)  # the core's planner names
+    assert tuple(m.value for m in Method) == METHODS
+    assert str(Method.APMDP_LEVEL0) == "apmdp-level0" and Refine("corridor") is Refine.CORRIDOR
+    options = PlanOptions.of(objective="paper", slip=0.1)
+    assert options.max_plan_steps == 100 and options.effective_level_rule is LevelRule.LEVEL0
+    assert PlanOptions.of(method="apmdp-level0").effective_level_rule is LevelRule.LEVEL0
+    with pytest.raises(errors.InvalidArgumentError, match="level_rule is 'level0'"):
+        PlanOptions.of(level_rule="level0")  # internal: follows from the method and the slip
