@@ -339,6 +339,7 @@ class Hierarchy:
             graphs.append(BlockGraph(i + 1, tuple(blocks), index, sizes, parent, successors))
         self.graphs = graphs
         self.top = len(levels)
+        self._boc = {lv: g.block_of_cell for lv, g in enumerate(graphs) if g is not None}
         self._ancestors: dict[tuple[int, int], np.ndarray] = {}
 
     def graph(self, level: int) -> BlockGraph:
@@ -355,7 +356,8 @@ class Hierarchy:
 
     def block_of_cell(self, level: int) -> np.ndarray:
         """int32 [n_cells]: the block index at ``level`` (1 .. top) of every cell."""
-        return self.graph(level).block_of_cell
+        got = self._boc.get(level)
+        return got if got is not None else self.graph(level).block_of_cell
 
     def ancestors(self, level: int, up: int) -> np.ndarray:
         """int64 [n_blocks(level)]: the block of level ``up`` (>= ``level``) holding each block."""

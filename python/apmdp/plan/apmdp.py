@@ -59,7 +59,7 @@ def _syntactic_level(world: World, top: int, task: Task, src: int, dst: int) -> 
 
 def _policy(
     levels: SlipperySolver,
-    path: list[int],
+    path: tuple[int, ...],
     seg: Segment,
     edge_sets: dict[tuple[int, int], tuple[Guard, Guard]],
 ) -> dict[int, list[int]] | None:
@@ -141,7 +141,7 @@ def plan_apmdp(
     Raises:
         ValueError: a slippery MDP with a level rule other than ``"level0"``.
     """
-    rule = LevelRule(level_rule)
+    rule = level_rule if isinstance(level_rule, LevelRule) else LevelRule(level_rule)
     ctx = context_of(world)
     top = ctx.hierarchy.top
     q_init = task.q_after(start)
@@ -191,7 +191,7 @@ def plan_apmdp(
         return highest(lambda level: goal.determines(level) and stay.determines(level))
 
     def follow(
-        path: list[int], allowed: list[np.ndarray] | None
+        path: tuple[int, ...], allowed: list[np.ndarray] | None
     ) -> tuple[Segment, list[int], list[int], int | None]:
         """Greedy concatenation along ``path``; ``allowed[i]`` restricts edge i's goal.
 
@@ -235,7 +235,9 @@ def plan_apmdp(
             edges = [masks(q, q2) for q, q2 in pairwise(path)]
             allowed = _completable(ctx, [(g.mask, s.mask) for g, s in edges])
             if allowed[0][start]:
-                stats.fallbacks.append(f"hand-off repair on path {path} (failed at edge {failed})")
+                stats.fallbacks.append(
+                    f"hand-off repair on path {list(path)} (failed at edge {failed})"
+                )
                 seg, states, used, failed = follow(path, allowed[1:])
                 if failed is None:
                     status = PathStatus.REPAIRED

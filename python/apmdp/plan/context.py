@@ -37,6 +37,7 @@ from apmdp.plan.guards import (
     MaskGuard,
     letter_blocks,
 )
+from apmdp.plan.solver import Hop
 
 __all__ = [
     "DEFAULT_LABELLINGS",
@@ -84,6 +85,7 @@ class LocalRoom:
     _hops: dict[int, tuple[np.ndarray, np.ndarray]] = field(
         default_factory=dict, repr=False, compare=False
     )
+    _models: dict[int, Hop] = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def n_states(self) -> int:
@@ -115,6 +117,14 @@ class LocalRoom:
             goal.setflags(write=False)
             avoid.setflags(write=False)
             got = self._hops[room2] = (goal, avoid)
+        return got
+
+    def hop(self, room2: int) -> Hop:
+        """The hop "reach ``room2``, stay in the room" on this model (cached)."""
+        got = self._models.get(room2)
+        if got is None:
+            goal, avoid = self.hop_masks(room2)
+            got = self._models[room2] = Hop(self.mdp, goal, avoid, self.cells)
         return got
 
 

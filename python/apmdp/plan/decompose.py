@@ -10,12 +10,18 @@ edge.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Edge", "Paths", "edge_guards", "simple_paths"]
+__all__ = ["MAX_CACHED_TABLES", "Edge", "Paths", "edge_guards", "simple_paths"]
+
+#: Transition tables whose paths :func:`simple_paths` keeps (least recently used dropped).
+MAX_CACHED_TABLES = 256
+#: Paths by (table bytes, shape, dtype, initial, accepting, rejecting, bound).
+_found: OrderedDict[tuple[object, ...], Paths] = OrderedDict()
 
 
 @dataclass(frozen=True)
@@ -50,17 +56,17 @@ def edge_guards(delta: np.ndarray, source: int, target: int) -> Edge:
     return Edge(source, target, row == target, row == source)
 
 
-@dataclass
+@dataclass(frozen=True)
 class Paths:
-    """The simple paths found, shortest (fewest edges) first.
+    """The simple paths found, shortest (fewest edges) first (shared: immutable).
 
     Attributes:
-        paths: each path as its list of states, initial first, accepting last.
+        paths: each path as its states, initial first, accepting last.
         total: number of paths found (equal to ``len(paths)``).
         truncated: whether the bound stopped the enumeration before it was complete.
     """
 
-    paths: list[list[int]]
+    paths: tuple[tuple[int, ...], ...]
     total: int
     truncated: bool
 
@@ -115,15 +121,34 @@ def simple_paths(
         max_paths: stop after this many paths (``None``: no bound). A conjunction of n
             eventualities has more than n! paths, so unbounded enumeration can explode.
 
+    The answer is kept for the :data:`MAX_CACHED_TABLES` transition tables asked about
+    last (a task's automaton is the same in every planning call on it).
+
     Returns:
         The :class:`Paths`.
     """
+    table = np.ascontiguousarray(delta)
+    key = (table.tobytes(), table.shape, table.dtype.str, initial, accepting, rejecting, max_paths)
+    hit = _found.get(key)
+    if hit is not None:
+        _found.move_to_end(key)
+        return hit
+    got = _simple_paths(table, initial, accepting, rejecting, max_paths)
+    _found[key] = got
+    if len(_found) > MAX_CACHED_TABLES:
+        _found.popitem(last=False)
+    return got
+
+
+def _simple_paths(
+    delta: np.ndarray, initial: int, accepting: int, rejecting: int | None, max_paths: int | None
+) -> Paths:
     if initial == accepting:
-        return Paths([[initial]], 1, False)
+        return Paths(((initial,),), 1, False)
     targets = _targets(delta)
     useful = _useful_states(targets, accepting, rejecting)
     if not useful[initial]:
-        return Paths([], 0, False)
+        return Paths((), 0, False)
     found: list[list[int]] = []
     truncated = False
 
@@ -153,4 +178,4 @@ def simple_paths(
             break
         found.append(p)
     found.sort(key=len)
-    return Paths(found, len(found), truncated)
+    return Paths(tuple(tuple(p) for p in found), len(found), truncated)

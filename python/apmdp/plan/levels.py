@@ -25,7 +25,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from itertools import pairwise
 
 import numpy as np
 
@@ -34,7 +33,7 @@ from apmdp.plan.guards import Guard, LetterGuard, MaskGuard
 from apmdp.plan.level0 import CellSolver
 from apmdp.plan.refine import AbstractPlan, Holes, HopRefinement, Refinement
 from apmdp.plan.result import PlanStats
-from apmdp.plan.solver import Hop, Solver
+from apmdp.plan.solver import Solver
 from apmdp.plan.subproblem import Memo, Segment, SubProblem, block_key, blocks_key
 
 __all__ = ["LevelSolver"]
@@ -268,14 +267,14 @@ class LevelSolver:
         """
         memo = self.memo
         stats = self.stats
-        used = stats.levels_used
-        pairs = list(pairwise(rooms))
+        local_room = self.ctx.local_room
+        n = len(rooms) - 1
         cells: list[int] = [start]
         actions: list[int] = []
         at = start
         i = 0
-        while i < len(pairs):
-            b, b2 = pairs[i]
+        while i < n:
+            b, b2 = rooms[i], rooms[i + 1]
             part = memo.get(SubProblem(0, at, block_key(1, b2), block_key(1, b)), _MISSING)
             if part is not _MISSING:
                 stats.memo_hits += 1
@@ -287,41 +286,40 @@ class LevelSolver:
                 at = part.cells[-1]
                 i += 1
                 continue
-            rest = pairs[i:]
+            rest = rooms[i:]
             chain = self.solver.reach_chain(
-                [self._hop_model(b, b2) for b, b2 in rest], at, stop_at=self._stops(rest)
+                [local_room(rest[j]).hop(rest[j + 1]) for j in range(len(rest) - 1)],
+                at,
+                stop_at=self._stops(rest),
             )
             ends = chain.ends
+            used = stats.levels_used
             used["0"] = used.get("0", 0) + len(ends) + (chain.failed is not None)
+            ccells, cactions = chain.cells, chain.actions
             a = 0
             for j, e in enumerate(ends):
-                b, b2 = rest[j]
-                seg = Segment(tuple(chain.cells[a : e + 1]), tuple(chain.actions[a:e]))
-                self._remember_hop(b, b2, chain.cells[a], seg)
+                seg = Segment(tuple(ccells[a : e + 1]), tuple(cactions[a:e]))
+                self._remember_hop(rest[j], rest[j + 1], ccells[a], seg)
                 a = e
             if chain.failed is not None:
-                b, b2 = rest[chain.failed]
-                self._remember_hop(b, b2, chain.cells[a], None)
+                j = chain.failed
+                self._remember_hop(rest[j], rest[j + 1], ccells[a], None)
                 return None
-            cells.extend(chain.cells[1:])
-            actions.extend(chain.actions)
+            cells.extend(ccells[1:])
+            actions.extend(cactions)
             at = cells[-1]
             i += len(ends)
         return Segment(tuple(cells), tuple(actions))
 
-    def _hop_model(self, room: int, room2: int) -> Hop:
-        """The hop "reach ``room2``, stay in ``room``" on the room's local model."""
-        local = self.ctx.local_room(room)
-        goal, avoid = local.hop_masks(room2)
-        return Hop(local.mdp, goal, avoid, local.cells)
-
-    def _stops(self, pairs: list[tuple[int, int]]) -> list[np.ndarray | None] | None:
-        """Per hop after the first, the starts memoised for its rooms (``None``: none)."""
+    def _stops(self, rooms: list[int]) -> list[np.ndarray | None] | None:
+        """Per hop of ``rooms`` after the first, its memoised starts (``None``: none)."""
         starts = self._room_starts
+        if not starts:
+            return None
         stops: list[np.ndarray | None] = [None]
         found = False
-        for pair in pairs[1:]:
-            got = starts.get(pair)
+        for j in range(1, len(rooms) - 1):
+            got = starts.get((rooms[j], rooms[j + 1]))
             if got:
                 stops.append(np.array(got, dtype=np.int64))
                 found = True

@@ -115,4 +115,5 @@ def refinement(mode: Refine | str) -> Refinement:
     Raises:
         ValueError: an unknown mode.
     """
-    return _STRATEGIES[Refine(mode)]
+    got = _STRATEGIES.get(mode)  # type: ignore[arg-type]
+    return got if got is not None else _STRATEGIES[Refine(mode)]

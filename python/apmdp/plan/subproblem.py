@@ -16,16 +16,18 @@ which kind it is by what its ``goal`` and ``stay`` describe:
 from __future__ import annotations
 
 from collections.abc import Hashable
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 __all__ = ["Segment", "SubProblem", "block_key", "blocks_key"]
 
 
-@dataclass(frozen=True, slots=True)
-class SubProblem:
+class SubProblem(NamedTuple):
     """Reach ``goal`` from ``start`` through ``stay``, at ``level`` (a memo key).
+
+    Immutable (a named tuple: built and hashed many times per planning call, cheaper
+    than a frozen dataclass).
 
     Attributes:
         level: the level it is solved at (0: the cells).
