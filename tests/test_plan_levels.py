@@ -13,7 +13,7 @@ from apmdp.plan import context as context_module
 from apmdp.plan import plan
 from apmdp.plan.apmdp import plan_apmdp
 from apmdp.plan.context import PlanningContext, context_of
-from apmdp.plan.guards import MaskGuard
+from apmdp.plan.guards import MaskGuard, letter_blocks, letter_blocks_of_layout
 from apmdp.plan.level0 import SlipperySolver
 from apmdp.plan.levels import LevelSolver
 from apmdp.plan.options import Refine
@@ -117,3 +117,23 @@ def test_slippery_worlds_are_solved_at_level_zero_only() -> None:
     with pytest.raises(ValueError, match="level 0"):
         plan_apmdp(w, task, w.start_index, solver, stats, world_mdp=w.to_mdp(0.2))
     assert plan(w, "F room_5", slip=0.2).solved
+
+
+@pytest.mark.parametrize(
+    ("name", "props"),
+    [
+        ("e1", ["room_3", "cell_5_3_4", "floor_2"]),
+        ("e2", ["room_25", "floor_4", "cell_12_2_7", "cell_1_1_1"]),
+        ("e2", ["floor_1", "floor_3"]),
+    ],
+)
+def test_blocks_letters_from_the_layout_match_the_cells(name: str, props: list[str]) -> None:
+    w = worlds.get(name)
+    props = sorted([*props, *sorted(w.places)[:3]])
+    _, letter_of_cell = w.letters(props)
+    ref = letter_blocks(w.hierarchy, np.asarray(letter_of_cell), int(letter_of_cell.max()) + 1)
+    got = letter_blocks_of_layout(w.hierarchy, w.letter_layout(props))
+    assert got.n_letters == ref.n_letters and got.patterns == ref.patterns
+    for level in range(1, w.hierarchy.top + 1):
+        assert np.array_equal(got.bits[level], ref.bits[level])
+        assert np.array_equal(got.rep_letter[level], ref.rep_letter[level])

@@ -20,6 +20,7 @@ from itertools import pairwise
 
 import numpy as np
 
+from apmdp.env.labels import LetterLayout
 from apmdp.env.world import World
 from apmdp.mdp import MDP
 from apmdp.plan.context import PlanningContext, context_of
@@ -35,6 +36,9 @@ from apmdp.plan.subproblem import Segment
 from apmdp.plan.task import Task
 
 __all__ = ["ApmdpPlan", "plan_apmdp"]
+
+#: Most propositions ``World.letter_layout`` takes (one 64-bit code per room).
+MAX_LAYOUT_PROPS = 64
 
 
 @dataclass(frozen=True)
@@ -86,26 +90,9 @@ def _completable(
     ``out[i]`` holds the cells from which edges ``i, i + 1, ...`` can all be taken in turn
     (graph reachability, no value iteration); ``out[len(edges)]`` is every cell. Edge i's
     goal restricted to ``out[i + 1]`` makes the greedy concatenation complete for the path.
+    One call into the core (:meth:`apmdp.MDP.completable`) on the level-0 MDP.
     """
-    succ = ctx.succ
-    pred_ptr, pred = ctx.predecessors()
-    out = [np.ones(ctx.n_cells, dtype=bool)]
-    for goal, stay in reversed(edges):
-        # W: cells that are goal (and completable onward) or stay with a successor in W.
-        w = goal & out[0]
-        frontier = np.flatnonzero(w)
-        while frontier.size:
-            lo, hi = pred_ptr[frontier], pred_ptr[frontier + 1]
-            counts = hi - lo
-            idx = np.arange(int(counts.sum())) + np.repeat(
-                lo - (np.cumsum(counts) - counts), counts
-            )
-            cand = np.unique(pred[idx])
-            cand = cand[stay[cand] & ~w[cand]]
-            w[cand] = True
-            frontier = cand
-        out.insert(0, w[succ].any(axis=1))
-    return out
+    return ctx.cell_mdp().completable(edges)
 
 
 def plan_apmdp(
@@ -169,13 +156,18 @@ def plan_apmdp(
     edge_sets: dict[tuple[int, int], tuple[Guard, Guard]] = {}
     highest = ctx.hierarchy.highest
 
+    def layout() -> LetterLayout | None:
+        # The labelling per room (no pass over the cells), for the blocks' letters.
+        props = task.propositions
+        return world.letter_layout(props) if 0 < len(props) <= MAX_LAYOUT_PROPS else None
+
     def masks(q: int, q2: int) -> tuple[Guard, Guard]:
         got = edge_sets.get((q, q2))
         if got is None:
             row = task.delta[q]  # the letters of edge_guards(task.delta, q, q2)
             got = edge_sets[(q, q2)] = (
-                ctx.guard(row == q2, letter),
-                ctx.guard(row == q, letter),
+                ctx.guard(row == q2, letter, layout),
+                ctx.guard(row == q, letter, layout),
             )
         return got
 

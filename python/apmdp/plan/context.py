@@ -22,11 +22,13 @@ from __future__ import annotations
 import time
 import weakref
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from apmdp.env.hierarchy import Hierarchy
+from apmdp.env.labels import LetterLayout
 from apmdp.env.world import World
 from apmdp.mdp import MDP
 from apmdp.plan.guards import (
@@ -36,6 +38,7 @@ from apmdp.plan.guards import (
     LetterGuard,
     MaskGuard,
     letter_blocks,
+    letter_blocks_of_layout,
 )
 from apmdp.plan.solver import Hop
 
@@ -186,7 +189,6 @@ class PlanningContext:
         self._members: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._local: OrderedDict[int, LocalRoom] = OrderedDict()
         self._local_states = 0
-        self._pred: tuple[np.ndarray, np.ndarray] | None = None
         self._children: dict[tuple[int, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
         self._children = {}
         self._letters: OrderedDict[int, Labelling] = OrderedDict()
@@ -212,18 +214,6 @@ class PlanningContext:
             mdp = self._block_mdps[level] = MDP.from_successors(table)
             self.build_seconds += time.perf_counter() - t0
         return mdp
-
-    def predecessors(self) -> tuple[np.ndarray, np.ndarray]:
-        """The reverse move graph as CSR ``(ptr, cells)``: ``cells[ptr[c]:ptr[c+1]]`` move to c."""
-        if self._pred is None:
-            dt = _index_dtype(self.n_cells * self.succ.shape[1])
-            dst = self.succ.reshape(-1)
-            order = np.argsort(dst, kind="stable").astype(dt)
-            ptr = np.zeros(self.n_cells + 1, dtype=np.int64)
-            np.cumsum(np.bincount(dst, minlength=self.n_cells), out=ptr[1:])
-            # Row r of the flat table is cell r // n_actions.
-            self._pred = (ptr, (order // self.succ.shape[1]).astype(_index_dtype(self.n_cells)))
-        return self._pred
 
     def cells_of(self, level: int, block: int) -> np.ndarray:
         """The cells of one block of ``level``, ascending (from one sort per level)."""
@@ -313,8 +303,17 @@ class PlanningContext:
             got = self._children[key] = (goal, stay, avoid)
         return got
 
-    def _labelling(self, letter_of_cell: np.ndarray, n_letters: int) -> Labelling | None:
-        """The cache entry of one cell labelling (LRU; ``None`` past the bit-set size)."""
+    def _labelling(
+        self,
+        letter_of_cell: np.ndarray,
+        n_letters: int,
+        layout: Callable[[], LetterLayout | None] | None = None,
+    ) -> Labelling | None:
+        """The cache entry of one cell labelling (LRU; ``None`` past the bit-set size).
+
+        ``layout``, when given, returns the labelling's letter layout (or ``None``): the
+        blocks' letters are then read from it, without a pass over the cells.
+        """
         if n_letters > MAX_BIT_LETTERS:
             return None
         key = id(letter_of_cell)
@@ -322,9 +321,12 @@ class PlanningContext:
         if hit is not None and hit.ref() is letter_of_cell:
             self._letters.move_to_end(key)
             return hit
-        entry = Labelling(
-            weakref.ref(letter_of_cell), letter_blocks(self.hierarchy, letter_of_cell, n_letters)
-        )
+        lay = None if layout is None else layout()
+        if lay is not None and len(lay.letters) == n_letters:
+            lb = letter_blocks_of_layout(self.hierarchy, lay)
+        else:
+            lb = letter_blocks(self.hierarchy, letter_of_cell, n_letters)
+        entry = Labelling(weakref.ref(letter_of_cell), lb)
         self._letters[key] = entry
         while len(self._letters) > self.max_labellings:
             self._letters.popitem(last=False)
@@ -341,16 +343,22 @@ class PlanningContext:
         entry = self._labelling(letter_of_cell, n_letters)
         return None if entry is None else entry.lb
 
-    def guard(self, letters: np.ndarray, letter_of_cell: np.ndarray) -> Guard:
+    def guard(
+        self,
+        letters: np.ndarray,
+        letter_of_cell: np.ndarray,
+        layout: Callable[[], LetterLayout | None] | None = None,
+    ) -> Guard:
         """The cells whose letter is in ``letters`` (bool per letter), answered per block.
 
         A :class:`~apmdp.plan.guards.LetterGuard` over the labelling's blocks' letters,
         kept with the labelling: what it derives (the levels that determine it, its
         blocks) is a function of the letters and the world only, so every planning call
         over the labelling shares it. A :class:`~apmdp.plan.guards.MaskGuard` for
-        alphabets too large for bit sets.
+        alphabets too large for bit sets. ``layout``: as for the blocks' letters (see
+        :meth:`letter_blocks`).
         """
-        entry = self._labelling(letter_of_cell, int(letters.shape[0]))
+        entry = self._labelling(letter_of_cell, int(letters.shape[0]), layout)
         if entry is None:
             return MaskGuard(self.hierarchy, letters[letter_of_cell])
         bits = int(letters @ entry.weights)

@@ -16,13 +16,14 @@ Both hold their hierarchy; no method takes it again.
 
 from __future__ import annotations
 
-from collections.abc import Hashable
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
 from apmdp.env.hierarchy import Hierarchy
+from apmdp.env.labels import LetterLayout
 
 __all__ = [
     "KEPT_MASK_CELLS",
@@ -32,6 +33,7 @@ __all__ = [
     "LetterGuard",
     "MaskGuard",
     "letter_blocks",
+    "letter_blocks_of_layout",
 ]
 
 #: Largest alphabet :class:`LetterBlocks` handles (letters as bits of an int64).
@@ -87,6 +89,37 @@ def letter_blocks(h: Hierarchy, letter_of_cell: np.ndarray, n_letters: int) -> L
     weights = np.left_shift(np.int64(1), np.arange(n_letters, dtype=np.int64))
     rows = present.reshape(g1.n_blocks, n_letters)
     bits1 = np.bitwise_or.reduce(np.where(rows, weights, 0), axis=1).astype(np.int64)
+    return _letter_blocks(h, n_letters, bits1, lambda rep: letter_of_cell[rep])
+
+
+def letter_blocks_of_layout(h: Hierarchy, layout: LetterLayout) -> LetterBlocks:
+    """:func:`letter_blocks` from a world's letter layout: no pass over the cells.
+
+    A room holds its ordinary cells' letter (``room_letter``) and the letters of its
+    exceptional cells; the representatives' letters are read off the layout. The result
+    equals :func:`letter_blocks` on the labelling the layout describes.
+
+    Args:
+        h: the world's hierarchy.
+        layout: the labelling as ``world.letter_layout(props)`` gives it.
+    """
+    n_letters = len(layout.letters)
+    g1 = h.graph(1)
+    room_letter = layout.room_letter.astype(np.int64)
+    bits1 = np.where(room_letter >= 0, np.left_shift(np.int64(1), np.maximum(room_letter, 0)), 0)
+    bits1 = bits1.astype(np.int64)
+    if layout.cells.size:
+        rooms = g1.block_of_cell[layout.cells]
+        np.bitwise_or.at(
+            bits1, rooms, np.left_shift(np.int64(1), layout.cell_letters.astype(np.int64))
+        )
+    return _letter_blocks(h, n_letters, bits1, lambda rep: layout.letter_of(rep, g1.block_of_cell))
+
+
+def _letter_blocks(
+    h: Hierarchy, n_letters: int, bits1: np.ndarray, letter_at: Callable[[np.ndarray], np.ndarray]
+) -> LetterBlocks:
+    """The :class:`LetterBlocks` of the rooms' letters ``bits1`` (higher levels by OR)."""
     bits: list[np.ndarray | None] = [None, bits1]
     for level in range(2, h.top + 1):
         parent = h.graph(level - 1).parent
@@ -101,8 +134,7 @@ def letter_blocks(h: Hierarchy, letter_of_cell: np.ndarray, n_letters: int) -> L
         b = bits[level]
         assert b is not None
         patterns.append(tuple(int(v) for v in np.unique(b)))
-        rep = h.graph(level).representative
-        rep_letter.append(np.ascontiguousarray(letter_of_cell[rep]))
+        rep_letter.append(np.ascontiguousarray(letter_at(h.graph(level).representative)))
     return LetterBlocks(int(n_letters), bits, patterns, rep_letter)
 
 
