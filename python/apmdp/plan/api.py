@@ -17,7 +17,7 @@ from apmdp.ltl import DEFAULT_MAX_STATES, DEFAULT_TIME_LIMIT, Formula
 from apmdp.mdp import MDP
 from apmdp.plan.apmdp import ApmdpPlan, plan_apmdp
 from apmdp.plan.check import CheckReport, check, replay
-from apmdp.plan.options import MAX_SLIP, Method, Objective, PlanOptions
+from apmdp.plan.options import MAX_SLIP, LevelRule, Method, Objective, PlanOptions, Refine
 from apmdp.plan.pmdp import plan_pmdp
 from apmdp.plan.result import PlanResult, PlanStats, PlanStatus
 from apmdp.plan.solver import Solver, SolverSettings
@@ -49,14 +49,14 @@ def plan(
     world: World,
     task: TaskSpec,
     *,
-    method: str = "apmdp",
-    objective: str = "steps",
+    method: Method | str = Method.APMDP,
+    objective: Objective | str = Objective.STEPS,
     start: Any = None,
     start_state: int | None = None,
     slip: float | None = None,
-    level_rule: str = "semantic",
+    level_rule: LevelRule | str = LevelRule.SEMANTIC,
     landmarks: bool = True,
-    refine: str = "hop",
+    refine: Refine | str = Refine.HOP,
     max_paths: int | None = 1000,
     max_plan_steps: int | None = None,
     check_plan: bool = True,
