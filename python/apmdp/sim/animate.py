@@ -8,10 +8,13 @@ from __future__ import annotations
 
 import io
 import os
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from apmdp._fileio import atomic_write_bytes
 from apmdp.sim.flight import Flight
+
+if TYPE_CHECKING:
+    from apmdp.env.world import World
 
 __all__ = ["flight_frames", "save_flight_html", "save_gif", "step_text"]
 
@@ -49,7 +52,7 @@ def flight_frames(flight: Flight) -> list[dict[str, Any]]:
 
 
 def save_flight_html(
-    world: Any, flight: Flight, path: str | os.PathLike[str], **kwargs: Any
+    world: World, flight: Flight, path: str | os.PathLike[str], **kwargs: Any
 ) -> None:
     """Write the HTML viewer animating a flight.
 
@@ -66,7 +69,7 @@ def save_flight_html(
 
 
 def save_gif(
-    world: Any,
+    world: World,
     flight: Flight,
     path: str | os.PathLike[str],
     *,

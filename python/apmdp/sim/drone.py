@@ -10,12 +10,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from apmdp.env.actions import ACTIONS, SLIP_ALTERNATIVES, action_id
 from apmdp.errors import InvalidArgumentError
+
+if TYPE_CHECKING:
+    from apmdp.env.world import World
 
 __all__ = ["Move", "SimulatedDrone", "as_generator"]
 
@@ -77,7 +80,7 @@ class SimulatedDrone:
 
     def __init__(
         self,
-        world: Any,
+        world: World,
         *,
         slip: float = 0.0,
         seed: int | np.random.Generator | None = None,
