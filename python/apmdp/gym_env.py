@@ -33,6 +33,7 @@ import gymnasium  # noqa: E402
 from gymnasium import spaces  # noqa: E402
 
 from apmdp.env.actions import ACTIONS, SLIP_ALTERNATIVES  # noqa: E402
+from apmdp.env.world import World  # noqa: E402
 from apmdp.errors import InvalidArgumentError  # noqa: E402
 
 __all__ = ["ENV_ID", "GridWorldEnv", "register"]
@@ -43,7 +44,7 @@ ENV_ID = "apmdp/GridWorld-v0"
 MAX_EPISODE_STEPS = 500
 
 
-def _world(world: Any) -> Any:
+def _world(world: World | str) -> World:
     if isinstance(world, str):
         from apmdp.cli_plan import resolve_world
 
@@ -80,7 +81,7 @@ class GridWorldEnv(gymnasium.Env[dict[str, Any], np.int64]):
 
     def __init__(
         self,
-        world: Any = "e1",
+        world: World | str = "e1",
         task: Any = None,
         *,
         command: str | None = None,
