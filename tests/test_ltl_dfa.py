@@ -32,6 +32,8 @@ def test_list_and_numpy_tables_agree(seed: int, monkeypatch: pytest.MonkeyPatch)
     assert mon_rows.initial == mon_np.initial == 0
     assert np.array_equal(table_rows[0], table_np[0])
     assert table_rows[1:] == table_np[1:]
+    raw = automaton._planning_table(monitor)  # the planning table is canonical
+    assert np.array_equal(raw[0], table_np[0]) and raw[1:] == table_np[1:]
 
 
 @pytest.mark.parametrize("text", ["F a & F b & G !c", "!a U b", "F (a & X (b R c))", "a W G b"])

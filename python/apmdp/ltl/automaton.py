@@ -183,7 +183,8 @@ class PlanningAutomaton:
     __slots__ = (
         "_alphabet",
         "_guards",
-        "_monitor",
+        "_minimal",
+        "_raw",
         "_unsupported",
         "accepting",
         "delta",
@@ -204,7 +205,8 @@ class PlanningAutomaton:
     delta: npt.NDArray[np.int32]
     formula: Formula | None
     _alphabet: Alphabet
-    _monitor: Monitor
+    _raw: Monitor
+    _minimal: Monitor | None
     _guards: dict[frozenset[int], Guard]
     _unsupported: str | None
 
@@ -220,15 +222,16 @@ class PlanningAutomaton:
 
         Prefer :func:`to_automaton` or :func:`apmdp.ltl.from_hoa`.
         """
-        mon = _minimal_monitor(monitor)
-        pdelta, initial, accepting, rejecting = _planning_table(mon)
+        # The minimal planning table is canonical (breadth-first numbering of the minimal
+        # automaton), so it comes from the monitor as given; the minimal monitor, which
+        # only the exact stutter test needs, is built on first use (``_monitor``).
+        pdelta, initial, accepting, rejecting = _planning_table(monitor)
         delta = np.ascontiguousarray(pdelta[:, alphabet.proj_of], dtype=np.int32)
         delta.setflags(write=False)
-        for arr in (mon.delta, mon.stay):
-            arr.setflags(write=False)
         setter = object.__setattr__
         setter(self, "_alphabet", alphabet)
-        setter(self, "_monitor", mon)
+        setter(self, "_raw", monitor)
+        setter(self, "_minimal", None)
         setter(self, "_guards", {})
         setter(self, "_unsupported", unsupported)
         setter(self, "propositions", alphabet.propositions)
@@ -242,6 +245,18 @@ class PlanningAutomaton:
 
     def __setattr__(self, key: str, value: object) -> None:
         raise AttributeError("PlanningAutomaton is immutable")
+
+    @property
+    def _monitor(self) -> Monitor:
+        """The minimal exact stutter monitor (built on first use)."""
+        mon = self._minimal
+        if mon is None:
+            mon = _minimal_monitor(self._raw)
+            for arr in (mon.delta, mon.stay):
+                arr.setflags(write=False)
+            object.__setattr__(self, "_minimal", mon)
+            object.__setattr__(self, "_raw", mon)  # the raw monitor is no longer needed
+        return mon
 
     def __repr__(self) -> str:
         what = f"formula={str(self.formula)!r}" if self.formula is not None else "from HOA"

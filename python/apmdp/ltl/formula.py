@@ -101,7 +101,7 @@ class Formula:
     args: tuple[Formula, ...]
     name: str | None
     _str: str | None
-    _digest: bytes
+    _digest: bytes | None
     _props: frozenset[str] | None
     _nnf: Formula | None
     _neg: Formula | None
@@ -127,8 +127,7 @@ class Formula:
             setter(node, "_nnf", None)
             setter(node, "_neg", None)
             setter(node, "_size", 1 + sum(a._size for a in args))
-            payload = b"\0".join([op.encode(), (name or "").encode(), *(a._digest for a in args)])
-            setter(node, "_digest", hashlib.blake2b(payload, digest_size=12).digest())
+            setter(node, "_digest", None)  # see _digest_of
             temporal = op in UNARY_TEMPORAL or op in BINARY_TEMPORAL
             setter(node, "_bool", not temporal and all(a._bool for a in args))
             _table[key] = weakref.KeyedRef(node, _forget, key)
@@ -340,7 +339,22 @@ def order_key(f: Formula) -> tuple[int, int, str | bytes, int]:
     rank = 1 if f._bool else 2
     if f._size <= _ORDER_BY_TEXT_SIZE:
         return (rank, 0, str(f), 0)
-    return (rank, 1, f._digest, 0)
+    return (rank, 1, _digest_of(f), 0)
+
+
+def _digest_of(f: Formula) -> bytes:
+    """A structural digest of ``f`` (computed on first use, children first, and kept)."""
+    d = f._digest
+    if d is None:
+        for node in f.subformulas():
+            if node._digest is None:
+                parts = [node.op.encode(), (node.name or "").encode()]
+                parts.extend(a._digest for a in node.args)  # type: ignore[misc]
+                digest = hashlib.blake2b(b"\0".join(parts), digest_size=12).digest()
+                object.__setattr__(node, "_digest", digest)
+        d = f._digest
+        assert d is not None
+    return d
 
 
 def describe(f: Formula, limit: int = 200) -> str:

@@ -16,14 +16,46 @@ def nnf(f: Formula) -> Formula:
     """The negation normal form: ``!`` only on propositions, no ``<->`` (cached)."""
     cached = f._nnf
     if cached is None:
-        # Children first, so that each step below recurses one level only.
-        for node in f.subformulas():
-            if node._nnf is None:
+        order = f.subformulas()  # children first
+        pos, neg = _needed(f, order)
+        for node in order:  # so that each step below recurses one level only
+            if node in pos and node._nnf is None:
                 object.__setattr__(node, "_nnf", _nnf(node, False))
-            _neg(node)
+            if node in neg:
+                _neg(node)
         cached = f._nnf
         assert cached is not None
     return cached
+
+
+def _needed(f: Formula, order: list[Formula]) -> tuple[set[Formula], set[Formula]]:
+    """The subformulas whose form (``pos``) or negated form (``neg``) ``nnf(f)`` lacks.
+
+    ``!x`` reads the negated form of ``x``, ``x <-> y`` both forms of both operands,
+    any other operator the same form of its operands.
+    """
+    pos, neg = {f}, set()
+    for node in reversed(order):  # parents first
+        p = node in pos and node._nnf is None
+        n = node in neg and node._neg is None
+        if not (p or n):
+            continue
+        op = node.op
+        for x in node.args:
+            if op == "<->":
+                pos.add(x)
+                neg.add(x)
+            elif op == "!":
+                if p:
+                    neg.add(x)
+                if n:
+                    pos.add(x)
+            else:
+                if p:
+                    pos.add(x)
+                if n:
+                    neg.add(x)
+    return pos, neg
 
 
 def _neg(f: Formula) -> Formula:

@@ -9,6 +9,8 @@ Precedence, lowest to highest: ``->`` ``<->`` (right-associative); ``|``; ``xor`
 
 from __future__ import annotations
 
+import re
+
 from apmdp.errors import ParseError
 from apmdp.ltl.formula import BINARY, FALSE, KEYWORDS, TRUE, UNARY, Formula, prop
 
@@ -62,53 +64,54 @@ _BIN = {
 _Token = tuple[str, object, int]  # kind, value, 0-based start offset
 
 
+_SYMBOL_OF = {sym: (kind, value) for sym, kind, value in _SYMBOLS}
+#: One token at a position: blanks, a symbol (longest first), an uppercase operator, a
+#: word (ASCII lowercase, digits, ``_``) or the opening quote of a quoted proposition.
+_TOKEN = re.compile(
+    r"(?P<blank>\s+)|(?P<symbol>"
+    + "|".join(re.escape(sym) for sym, _, _ in _SYMBOLS)
+    + r")|(?P<upper>[XFGURWM])|(?P<word>[a-z0-9_]+)|(?P<quote>\")"
+)
+
+
 def _tokenize(text: str) -> list[_Token]:
     tokens: list[_Token] = []
     i, n = 0, len(text)
+    match = _TOKEN.match
     while i < n:
-        c = text[i]
-        if c.isspace():
-            i += 1
-            continue
-        for sym, kind, value in _SYMBOLS:
-            if text.startswith(sym, i):
-                tokens.append((kind, value, i))
-                i += len(sym)
-                break
-        else:
-            if c in _UPPER_OPS:
-                tokens.append((_UPPER_OPS[c], c, i))
-                i += 1
-            elif c == '"':
-                j = text.find('"', i + 1)
-                if j < 0:
-                    raise _error(text, i, "unterminated quoted proposition")
-                name = text[i + 1 : j]
-                if not name or "\n" in name:
-                    raise _error(text, i, f"invalid quoted proposition {text[i : j + 1]!r}")
-                tokens.append((_ATOM, prop(name), i))
-                i = j + 1
-            elif c.isascii() and (c.islower() or c == "_" or c.isdigit()):
-                j = i
-                while (
-                    j < n and text[j].isascii() and (text[j].islower() or text[j] in "_0123456789")
-                ):
-                    j += 1
-                word = text[i:j]
-                if word in ("true", "1"):
-                    tokens.append((_ATOM, TRUE, i))
-                elif word in ("false", "0"):
-                    tokens.append((_ATOM, FALSE, i))
-                elif word == "xor":
-                    tokens.append((_BINARY, "xor", i))
-                elif word[0].isdigit():
-                    raise _error(text, i, f"invalid token {word!r} (a name starts with a-z or _)")
-                else:
-                    assert word not in KEYWORDS
-                    tokens.append((_ATOM, prop(word), i))
-                i = j
+        m = match(text, i)
+        if m is None:
+            raise _error(text, i, f"unexpected character {text[i]!r}")
+        kind = m.lastgroup
+        j = m.end()
+        if kind == "symbol":
+            tokens.append((*_SYMBOL_OF[m.group()], i))
+        elif kind == "upper":
+            c = m.group()
+            tokens.append((_UPPER_OPS[c], c, i))
+        elif kind == "word":
+            word = m.group()
+            if word in ("true", "1"):
+                tokens.append((_ATOM, TRUE, i))
+            elif word in ("false", "0"):
+                tokens.append((_ATOM, FALSE, i))
+            elif word == "xor":
+                tokens.append((_BINARY, "xor", i))
+            elif word[0].isdigit():
+                raise _error(text, i, f"invalid token {word!r} (a name starts with a-z or _)")
             else:
-                raise _error(text, i, f"unexpected character {c!r}")
+                assert word not in KEYWORDS
+                tokens.append((_ATOM, prop(word), i))
+        elif kind == "quote":
+            j = text.find('"', i + 1)
+            if j < 0:
+                raise _error(text, i, "unterminated quoted proposition")
+            name = text[i + 1 : j]
+            if not name or "\n" in name:
+                raise _error(text, i, f"invalid quoted proposition {text[i : j + 1]!r}")
+            tokens.append((_ATOM, prop(name), i))
+            j += 1
+        i = j
     tokens.append((_END, None, n))
     return tokens
 

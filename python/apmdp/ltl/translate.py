@@ -290,6 +290,7 @@ class _NeedError(Exception):
 
 
 _Assign = dict[str, bool]
+_Memos = tuple[dict[Formula, Dnf], dict[Formula, bool]]
 
 
 #: The operators whose truth at a position needs no progression: literals and constants.
@@ -470,28 +471,31 @@ def _translate(
     rows: list[list[int]] = []
     stays: list[list[bool]] = []
     everything = list(range(n_cols))
+    # The memos of an assignment hold only what it decides, so every state shares them.
+    memos: dict[frozenset[tuple[str, bool]], _Memos] = {frozenset(): ({}, {})}
     i = 0
     while i < len(states):
         psi = states[i]
         row = [0] * n_cols
         srow = [False] * n_cols
-        work: list[tuple[list[int], _Assign, dict[Formula, Dnf], dict[Formula, bool]]] = [
-            (everything, {}, {}, {})
-        ]
+        work: list[tuple[list[int], _Assign]] = [(everything, {})]
         while work:
             tick()
-            cols, assign, pmemo, cmemo = work.pop()
+            cols, assign = work.pop()
+            pmemo, cmemo = memos[frozenset(assign.items())]
             try:
                 nxt = _successor(psi, assign, pmemo)
                 stay = _stays(psi, assign, cmemo)
             except _NeedError as need:
                 p = need.prop
-                yes = [c for c in cols if p in projections[c]]
-                no = [c for c in cols if p not in projections[c]]
-                if yes:
-                    work.append((yes, {**assign, p: True}, dict(pmemo), dict(cmemo)))
-                if no:
-                    work.append((no, {**assign, p: False}, pmemo, cmemo))
+                for value in (True, False):
+                    part = [c for c in cols if (p in projections[c]) == value]
+                    if part:
+                        sub = {**assign, p: value}
+                        key = frozenset(sub.items())
+                        if key not in memos:
+                            memos[key] = (dict(pmemo), dict(cmemo))
+                        work.append((part, sub))
                 continue
             k = index.get(nxt)
             if k is None:
