@@ -242,6 +242,24 @@ class Labelling:
         m[list(self._place_cells[prop])] = True
         return m
 
+    def holds_at(self, prop: str, idx: np.ndarray) -> np.ndarray:
+        """Bool [k]: whether ``prop`` holds in each free cell ``idx`` (O(k), as :meth:`mask`)."""
+        w = self._w
+        kind, v = self._get(prop)
+        if kind == "room":
+            return np.asarray(w.room_index[idx] == v)
+        if kind == "floor":
+            return np.asarray(w.floor_index[idx] == v)
+        if kind == "cell":
+            return np.asarray(idx == v)
+        place: Place = v
+        out = np.isin(idx, list(self._place_cells[prop]))
+        if place.rooms:
+            out |= np.isin(w.room_index[idx], [self._room_pos[x] for x in place.rooms])
+        if place.floors:
+            out |= np.isin(w.floor_index[idx], [self._floor_pos[x] for x in place.floors])
+        return out
+
     def label(self, i: int) -> frozenset[str]:
         """The propositions true in free cell ``i``."""
         w = self._w

@@ -756,6 +756,25 @@ class World:
         """The set of propositions true in a free cell."""
         return self._labelling.label(self.index_of(cell))
 
+    def holds_at(self, prop: str, indices: object) -> np.ndarray:
+        """Where a proposition holds among some free cells: bool [k], ``prop in label(c)``.
+
+        Like ``mask(prop)[indices]`` without the world-sized mask (O(k)).
+
+        Args:
+            prop: a proposition name.
+            indices: free-cell indices, an integer array-like of shape [k].
+
+        Raises:
+            UnknownPropositionError: If the world has no such proposition.
+            CellError: An index is not in 0..n_cells-1.
+        """
+        idx = as_int_array(indices, "indices").reshape(-1).astype(np.int64)
+        if idx.size and (int(idx.min()) < 0 or int(idx.max()) >= self.n_cells):
+            bad = int(idx[(idx < 0) | (idx >= self.n_cells)][0])
+            raise CellError(f"cell index {bad} is not in 0..{self.n_cells - 1}")
+        return self._labelling.holds_at(prop, idx)
+
     def level(self, name: str) -> int:
         """The level of a proposition: the highest level whose blocks determine its truth.
 

@@ -4,7 +4,8 @@ It uses neither automata nor the planners' data (nor their successor table): the
 are replayed by the rule of ``World.step`` (a move out of bounds or into a wall stays),
 all at once, with the world's free-cell search (``World.cell_indices``); a plan that
 fails is replayed again move by move with ``World.step``, which words the reason. The
-trace's labels are the world's own ``label``, and the formula is evaluated by the lasso
+trace's labels are the world's own (``World.holds_at``, the truth of each of the
+formula's propositions at the plan's cells), and the formula is evaluated by the lasso
 evaluator of :mod:`apmdp.ltl` on the stutter word ``L(s0) ... L(sn) L(sn) ...`` (the
 robot holds its final cell).
 """
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from apmdp.env.actions import ACTIONS, DELTAS
 from apmdp.env.world import World
@@ -89,25 +91,27 @@ def _action_ids(actions: list[Any]) -> list[int] | None:
     return ids
 
 
-def _replays(world: World, cells: list[Any], actions: list[Any]) -> bool:
-    """Whether the plan replays, decided on arrays (False also for odd arguments).
+def _replayed(world: World, cells: list[Any], actions: list[Any]) -> npt.NDArray[np.int64] | None:
+    """The free-cell indices of a plan that replays, decided on arrays, else None.
 
     Only plain arguments are decided here: cells as tuples of three ints, actions as
-    names or int ids. Anything else (and every failing plan) goes to :func:`replay`.
+    names or int ids. Anything else, and every plan that fails, gives None (for
+    :func:`replay`, which words the reason).
     """
     ids = _action_ids(actions)
     if ids is None or not cells or len(cells) != len(ids) + 1:
-        return False
+        return None
     for c in cells:
         if type(c) is not tuple or len(c) != 3 or not all(type(v) is int for v in c):
-            return False
+            return None
     at = np.asarray(cells, dtype=np.int64)
     moved = at[:-1] + DELTAS[ids]
-    free = world.cell_indices(np.concatenate([at[:1], moved])) >= 0
-    if not free[0]:
-        return False  # World.step raises on a start that is not a free cell
-    nxt = np.where(free[1:, None], moved, at[:-1])
-    return bool(np.array_equal(nxt, at[1:]))
+    index = world.cell_indices(np.concatenate([at, moved]))
+    here, there = index[: len(cells)], index[len(cells) :]
+    if here[0] < 0:
+        return None  # World.step raises on a start that is not a free cell
+    nxt = np.where((there >= 0)[:, None], moved, at[:-1])
+    return here if np.array_equal(nxt, at[1:]) else None
 
 
 def replay(world: Any, plan: Any) -> str:
@@ -168,19 +172,14 @@ def check(world: Any, plan: Any, formula: Formula | str) -> CheckReport:
             f"formula is {format_value(formula)}, expected an apmdp Formula or LTL text"
         )
     cells, actions = _arguments(world, plan)
-    if not _replays(world, cells, actions):
+    index = _replayed(world, cells, actions)
+    if index is None:
         reason = replay(world, plan)
         if reason:
             return CheckReport(False, False, False, reason)
-        cells = [c for c in map(_cell, cells) if c is not None]  # replay checked them
-    label: dict[tuple[int, int, int], frozenset[str]] = {}
-    for c in cells:
-        if c not in label:
-            label[c] = world.label(c)
-    labels = [label[c] for c in cells]
-    columns = {
-        p: np.fromiter((p in x for x in labels), bool, len(labels)) for p in formula.propositions
-    }
-    ok = holds_columns(formula, columns, len(labels) - 1)
+        plain = [c for c in map(_cell, cells) if c is not None]  # replay checked them
+        index = world.cell_indices(np.asarray(plain, dtype=np.int64).reshape(-1, 3))
+    columns = {p: world.holds_at(p, index) for p in formula.propositions}
+    ok = holds_columns(formula, columns, len(index) - 1)
     reason = "" if ok else f"the formula {formula} does not hold on the plan's trace"
     return CheckReport(ok, True, ok, reason)
