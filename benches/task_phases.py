@@ -2,13 +2,15 @@
 
 Per task, in a fresh process that has seen none of the tasks: the parse, the world's
 letters, the automaton translation (``to_automaton`` over the world's letters, with
-minimisation), ``prepare_task`` (all three, what ``plan`` reports as ``automaton``) and
+minimisation), ``prepare_task`` (``apmdp.plan.task.build_task``: all three, what
+``plan`` reports as ``automaton``) and
 the independent check of the task's plan (``apmdp.plan.check``: replay and lasso
 evaluation). *Cold* is the first call for that task in the process (the benchmark's
 tasks are distinct, but propositions recur across tasks, as in ``apmdp bench``); *warm*
 is the best of ``--repeat`` further calls (what ``apmdp bench --repeat 3`` reports as the
 best of 3, with the caches filled by the first call). ``plan`` is ``apmdp.plan`` end to
-end, automaton and check included, on the same tasks.
+end, automaton and check included, on the same tasks (for REV below only while its
+Python code still runs on the current native module).
 
 With ``--against REV`` the same measurement runs, in the same invocation, on the
 ``python/apmdp`` of git revision REV (the native module of the current install copied
@@ -80,10 +82,13 @@ def measure(payload: dict[str, Any]) -> dict[str, dict[str, float]]:
 
 
 def measure_call(payload: dict[str, Any], key: str) -> dict[str, dict[str, float]]:
-    """``prepare_task`` or ``apmdp.plan`` (``key``): first call and best of the next ones."""
+    """``build_task`` or ``apmdp.plan`` (``key``): first call and best of the next ones."""
     import apmdp
     from apmdp.plan import plan as plan_task
-    from apmdp.plan.task import prepare_task
+    from apmdp.plan import task as task_module
+
+    # build_task since issue 14 (prepare_task before, returning TaskData).
+    prepare_task = getattr(task_module, "build_task", None) or task_module.prepare_task
 
     world = apmdp.worlds.get(payload["world"])
     world.check_propositions([])

@@ -1,15 +1,18 @@
 """A size-bounded cache that drops its least recently used entries first.
 
-The translator's memo tables (implication tests, DNFs of subformulas, negation normal
-forms) are module-wide, so that tasks sharing subformulas share the work; this bounds
-them. The formulas themselves are interned in a table with weak values
-(:mod:`apmdp.ltl.formula`), so a formula lives while a cache or a caller holds it.
+Safe to share between threads (a lost update only costs a recomputation).
+
+The translator's memo tables (implication tests, DNFs of subformulas) are module-wide,
+so that tasks sharing subformulas share the work; this bounds them. The formulas
+themselves are interned in a table with weak values (:mod:`apmdp.ltl.formula`), so a
+formula lives while a cache or a caller holds it.
 """
 
 from __future__ import annotations
 
 from collections import OrderedDict
 from collections.abc import Hashable
+from contextlib import suppress
 from typing import Generic, TypeVar
 
 __all__ = ["Lru"]
@@ -38,16 +41,19 @@ class Lru(Generic[K, V]):
         data = self._data
         value = data.get(key)
         if value is not None:
-            data.move_to_end(key)
+            with suppress(KeyError):  # another thread may have dropped it meanwhile
+                data.move_to_end(key)
         return value
 
     def put(self, key: K, value: V) -> V:
         """Store ``value`` under ``key`` (dropping the oldest entry past the bound)."""
         data = self._data
         data[key] = value
-        data.move_to_end(key)
-        if len(data) > self.maxsize:
-            data.popitem(last=False)
+        with suppress(KeyError):  # as in get
+            data.move_to_end(key)
+        while len(data) > self.maxsize:
+            with suppress(KeyError):
+                data.popitem(last=False)
         return value
 
     def __contains__(self, key: object) -> bool:
