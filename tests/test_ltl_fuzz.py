@@ -129,7 +129,7 @@ WORD_LETTERS = st.frozensets(st.sampled_from(["a", "b", "c"]))
 
 
 @settings(max_examples=300, deadline=None)
-@given(RAW, st.lists(WORD_LETTERS, max_size=3), st.lists(WORD_LETTERS, min_size=1, max_size=3))
+@given(RAW, st.lists(WORD_LETTERS, max_size=5), st.lists(WORD_LETTERS, min_size=1, max_size=5))
 def test_parsed_and_simplified_formula_keeps_meaning(
     tree: object, prefix: list[frozenset[str]], loop: list[frozenset[str]]
 ) -> None:
