@@ -769,8 +769,11 @@ class World:
             UnknownPropositionError: If the world has no such proposition.
             CellError: An index is not in 0..n_cells-1.
         """
-        idx = as_int_array(indices, "indices").reshape(-1).astype(np.int64)
-        if idx.size and (int(idx.min()) < 0 or int(idx.max()) >= self.n_cells):
+        if isinstance(indices, np.ndarray) and indices.dtype == np.int64 and indices.ndim == 1:
+            idx = indices  # as cell_indices gives them: no copy
+        else:
+            idx = as_int_array(indices, "indices").reshape(-1).astype(np.int64)
+        if idx.size and not (idx.min() >= 0 and idx.max() < self.n_cells):
             bad = int(idx[(idx < 0) | (idx >= self.n_cells)][0])
             raise CellError(f"cell index {bad} is not in 0..{self.n_cells - 1}")
         return self._labelling.holds_at(prop, idx)
