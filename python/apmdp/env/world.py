@@ -357,7 +357,8 @@ class World:
         nx, ny, _ = self._shape
         v = (z - 1) * nx * ny + (y - 1) * nx + (x - 1)
         lin = self._lin
-        i = int(lin.searchsorted(v))
+        # the key in lin's own dtype: a Python int would make numpy cast all of lin
+        i = int(lin.searchsorted(lin.dtype.type(v)))
         return i if i < lin.shape[0] and int(lin[i]) == v else -1
 
     def _check_place(self, name: str, place: Place) -> Place:
@@ -548,6 +549,7 @@ class World:
         inside = ((at >= 0) & (at < np.array([nx, ny, nz]))).all(axis=1)
         v = np.where(inside, at[:, 2] * (nx * ny) + at[:, 1] * nx + at[:, 0], 0)
         lin = self._lin
+        v = v.astype(lin.dtype)  # < X*Y*Z: fits; another dtype would make numpy cast lin
         i = np.minimum(np.searchsorted(lin, v), lin.shape[0] - 1)
         return np.where(inside & (lin[i] == v), i, -1).astype(np.int64)
 
