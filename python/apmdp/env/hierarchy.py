@@ -113,8 +113,10 @@ class BlockGraph:
 
     Block A is adjacent to block B when some action moves a cell of A into B (horizontal
     neighbours, or a vertical opening such as the shaft). The relation is symmetric, since
-    moves between free cells are reversible. What depends on the moves (the adjacency, the
-    boundary cells) is computed on first use, from one pass over the successor table.
+    moves between free cells are reversible. What depends on the moves is computed on first
+    use: the rooms' adjacency from one pass over the successor table, a higher level's from
+    the level below (two blocks are adjacent iff two of their sub-blocks are), the boundary
+    cells (the world's API only) from a pass over the successor table.
 
     Blocks are named by *number* in the methods of the world's API (``neighbours``,
     ``adjacent``, ``boundary``, ``pairs``: ``room_N`` / ``floor_N``) and by *index* k
@@ -138,6 +140,7 @@ class BlockGraph:
         sizes: np.ndarray,
         parent: np.ndarray | None,
         successors: Callable[[], np.ndarray],
+        below: BlockGraph | None = None,
     ) -> None:
         self.level = level
         self.blocks = blocks
@@ -146,6 +149,8 @@ class BlockGraph:
         self.sizes = sizes
         self.parent = parent
         self._successors = successors
+        #: The block graph of the level below (its edges give this level's), if any.
+        self.below = below
         self._pos: dict[int, int] | None = None
         self._edges: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._boundary: tuple[np.ndarray, np.ndarray] | None = None
@@ -168,16 +173,24 @@ class BlockGraph:
     def _adjacency(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(edges, table, degree)``, built once from the successor table."""
         if self._edges is None:
-            succ = self._successors()
-            boc = self.block_of_cell
             nb = self.n_blocks
-            keys = []
-            for a in range(succ.shape[1]):
-                dst = boc[succ[:, a]]
-                cross = dst != boc
-                src = boc[cross].astype(np.int64)
-                keys.append(np.unique(src * nb + dst[cross].astype(np.int64)))
-            key = np.unique(np.concatenate(keys)) if keys else np.zeros(0, dtype=np.int64)
+            below = self.below
+            if below is not None and below.parent is not None:
+                # Blocks are adjacent iff two of their sub-blocks are: the level below's
+                # edges mapped up (O(edges), no pass over the cells).
+                up = below.parent[below.edges.astype(np.int64)]
+                up = up[up[:, 0] != up[:, 1]]
+                key = np.unique(up[:, 0] * nb + up[:, 1])
+            else:
+                succ = self._successors()
+                boc = self.block_of_cell
+                keys = []
+                for a in range(succ.shape[1]):
+                    dst = boc[succ[:, a]]
+                    cross = dst != boc
+                    src = boc[cross].astype(np.int64)
+                    keys.append(np.unique(src * nb + dst[cross].astype(np.int64)))
+                key = np.unique(np.concatenate(keys)) if keys else np.zeros(0, dtype=np.int64)
             src, dst_b = key // nb, key % nb
             degree = np.bincount(src, minlength=nb).astype(np.int32)
             k = max(1, int(degree.max()) if degree.size else 1)
@@ -336,7 +349,9 @@ class Hierarchy:
                 parent = np.zeros(len(blocks), dtype=np.int64)
                 parent[index] = levels[i + 1][1]
                 parent.setflags(write=False)
-            graphs.append(BlockGraph(i + 1, tuple(blocks), index, sizes, parent, successors))
+            graphs.append(
+                BlockGraph(i + 1, tuple(blocks), index, sizes, parent, successors, graphs[-1])
+            )
         self.graphs = graphs
         self.top = len(levels)
         self._boc = {lv: g.block_of_cell for lv, g in enumerate(graphs) if g is not None}
