@@ -411,3 +411,18 @@ def test_cell_indices_match_index_of() -> None:
             w.cell_indices([1, 2, 3])
         with pytest.raises(WorldError, match="integer array"):
             w.cell_indices([[1.5, 1, 1]])
+
+
+def test_letter_cache_is_lru_and_bounded_by_bytes(monkeypatch) -> None:
+    from apmdp.env import labels
+
+    w = worlds.grid(2, 2, 2, 3)
+    monkeypatch.setattr(labels, "_LETTER_CACHE_BYTES", 1)  # below one labelling: keep 2
+    _, a = w.letters(["room_1"])
+    _, b = w.letters(["room_2"])
+    assert w.letters(["room_1"])[1] is a  # a hit, now the most recent
+    w.letters(["room_3"])  # evicts room_2, the least recently used
+    assert w.letters(["room_1"])[1] is a
+    assert w.letters(["room_2"])[1] is not b
+    lay = w.letter_layout(["room_2", "cell_1_1_1"])
+    assert lay.letters == tuple(w.letters(["room_2", "cell_1_1_1"])[0])
