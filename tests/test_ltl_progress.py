@@ -41,8 +41,10 @@ def test_formulas_are_freed_and_stay_unique_while_alive() -> None:
 def test_translation_caches_are_bounded() -> None:
     for i in range(50):
         to_automaton(parse(f"F (p{i} & F q{i}) & G !r{i}"))
-    for cache in (translate._IMPLIES, translate._DNF_CACHE):
-        assert isinstance(cache, Lru) and len(cache) <= cache.maxsize
+    assert isinstance(translate._DNF_CACHE, Lru)
+    assert len(translate._DNF_CACHE) <= translate._DNF_CACHE.maxsize
+    info = translate._implies.cache_info()
+    assert info.maxsize == translate.IMPLIES_CACHE and info.currsize <= info.maxsize
 
 
 def test_lru_drops_the_least_recently_used() -> None:

@@ -343,17 +343,26 @@ def order_key(f: Formula) -> tuple[int, int, str | bytes, int]:
 
 
 def _digest_of(f: Formula) -> bytes:
-    """A structural digest of ``f`` (computed on first use, children first, and kept)."""
+    """A structural digest of ``f`` (computed on first use and kept).
+
+    Only the nodes without one are visited (children first), so building a chain of
+    large formulas one node at a time stays linear.
+    """
+    stack = [(f, False)]
+    while stack:
+        node, ready = stack.pop()
+        if node._digest is not None:
+            continue
+        if ready:
+            parts = [node.op.encode(), (node.name or "").encode()]
+            parts.extend(a._digest for a in node.args)  # type: ignore[misc]
+            digest = hashlib.blake2b(b"\0".join(parts), digest_size=12).digest()
+            object.__setattr__(node, "_digest", digest)
+        else:
+            stack.append((node, True))
+            stack.extend((a, False) for a in node.args if a._digest is None)
     d = f._digest
-    if d is None:
-        for node in f.subformulas():
-            if node._digest is None:
-                parts = [node.op.encode(), (node.name or "").encode()]
-                parts.extend(a._digest for a in node.args)  # type: ignore[misc]
-                digest = hashlib.blake2b(b"\0".join(parts), digest_size=12).digest()
-                object.__setattr__(node, "_digest", digest)
-        d = f._digest
-        assert d is not None
+    assert d is not None
     return d
 
 

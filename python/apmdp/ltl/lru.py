@@ -2,17 +2,16 @@
 
 Safe to share between threads (a lost update only costs a recomputation).
 
-The translator's memo tables (implication tests, DNFs of subformulas) are module-wide,
-so that tasks sharing subformulas share the work; this bounds them. The formulas
-themselves are interned in a table with weak values (:mod:`apmdp.ltl.formula`), so a
-formula lives while a cache or a caller holds it.
+The translator's memo of subformulas' DNFs is module-wide (as is its implication memo, a
+``functools.lru_cache``), so that tasks sharing subformulas share the work; this bounds
+it. The formulas themselves are interned in a table with weak values
+(:mod:`apmdp.ltl.formula`), so a formula lives while a cache or a caller holds it.
 """
 
 from __future__ import annotations
 
 from collections import OrderedDict
 from collections.abc import Hashable
-from contextlib import suppress
 from typing import Generic, TypeVar
 
 __all__ = ["Lru"]
@@ -41,19 +40,22 @@ class Lru(Generic[K, V]):
         data = self._data
         value = data.get(key)
         if value is not None:
-            with suppress(KeyError):  # another thread may have dropped it meanwhile
+            try:  # (contextlib.suppress would cost a context manager per hit)  # noqa: SIM105
                 data.move_to_end(key)
+            except KeyError:  # another thread dropped it meanwhile
+                pass
         return value
 
     def put(self, key: K, value: V) -> V:
         """Store ``value`` under ``key`` (dropping the oldest entry past the bound)."""
         data = self._data
         data[key] = value
-        with suppress(KeyError):  # as in get
+        try:
             data.move_to_end(key)
-        while len(data) > self.maxsize:
-            with suppress(KeyError):
+            while len(data) > self.maxsize:
                 data.popitem(last=False)
+        except KeyError:  # as in get (popitem on a dict another thread emptied)
+            pass
         return value
 
     def __contains__(self, key: object) -> bool:

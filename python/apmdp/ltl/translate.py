@@ -9,6 +9,8 @@ semantics iff the stay bit of (state before ``a_n``, ``a_n``) is set.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import numpy.typing as npt
 
@@ -66,10 +68,6 @@ class Monitor:
         return self._residuals
 
 
-#: Implication tests already made (a bounded memo: each is a pure function of the pair).
-_IMPLIES: Lru[tuple[Formula, Formula], bool] = Lru(1 << 16)
-
-
 def implies(f: Formula, g: Formula) -> bool:
     """A sound (incomplete) syntactic test that NNF ``f`` implies NNF ``g`` at a position.
 
@@ -80,13 +78,14 @@ def implies(f: Formula, g: Formula) -> bool:
         return True
     if f.op == "true" or g.op == "false":
         return False
-    key = (f, g)
-    r = _IMPLIES.get(key)
-    if r is None:
-        r = _IMPLIES.put(key, _implies(f, g))
-    return r
+    return _implies(f, g)
 
 
+#: Most implication tests remembered (an LRU memo: each is a pure function of the pair).
+IMPLIES_CACHE = 1 << 16
+
+
+@functools.lru_cache(maxsize=IMPLIES_CACHE)
 def _implies(f: Formula, g: Formula) -> bool:
     fo, go = f.op, g.op
     fa, ga = f.args, g.args
