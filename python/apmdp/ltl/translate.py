@@ -471,30 +471,35 @@ def _translate(
     stays: list[list[bool]] = []
     everything = list(range(n_cols))
     # The memos of an assignment hold only what it decides, so every state shares them.
-    memos: dict[frozenset[tuple[str, bool]], _Memos] = {frozenset(): ({}, {})}
+    root: frozenset[tuple[str, bool]] = frozenset()
+    memos: dict[frozenset[tuple[str, bool]], _Memos] = {root: ({}, {})}
     i = 0
     while i < len(states):
         psi = states[i]
         row = [0] * n_cols
         srow = [False] * n_cols
-        work: list[tuple[list[int], _Assign]] = [(everything, {})]
+        work: list[tuple[list[int], _Assign, frozenset[tuple[str, bool]]]] = [
+            (everything, {}, root)
+        ]
         while work:
             tick()
-            cols, assign = work.pop()
-            pmemo, cmemo = memos[frozenset(assign.items())]
+            cols, assign, key = work.pop()
+            pmemo, cmemo = memos[key]
             try:
                 nxt = _successor(psi, assign, pmemo)
                 stay = _stays(psi, assign, cmemo)
             except _NeedError as need:
                 p = need.prop
-                for value in (True, False):
-                    part = [c for c in cols if (p in projections[c]) == value]
+                yes: list[int] = []
+                no: list[int] = []
+                for c in cols:
+                    (yes if p in projections[c] else no).append(c)
+                for part, value in ((yes, True), (no, False)):
                     if part:
-                        sub = {**assign, p: value}
-                        key = frozenset(sub.items())
-                        if key not in memos:
-                            memos[key] = (dict(pmemo), dict(cmemo))
-                        work.append((part, sub))
+                        sub = key | {(p, value)}
+                        if sub not in memos:
+                            memos[sub] = (dict(pmemo), dict(cmemo))
+                        work.append((part, {**assign, p: value}, sub))
                 continue
             k = index.get(nxt)
             if k is None:
