@@ -15,7 +15,6 @@
 
 from __future__ import annotations
 
-import itertools
 import json
 import subprocess
 import sys
@@ -42,6 +41,7 @@ from apmdp.ltl.dfa import minimise
 from apmdp.ltl.hoa import MAX_HOA_NESTING
 from apmdp.ltl.parser import MAX_DEPTH
 from apmdp.plan.result import PlanStatus
+from ltl_brute import min_cover_cost
 
 #: A hang guard for the subprocess only: the case ends in a second or two.
 GUARD_S = 600
@@ -440,28 +440,6 @@ def _cost(f: ltl.Formula) -> tuple[int, int]:
     return len(cubes), sum(len(c.args) if c.op == "&" else 1 for c in cubes)
 
 
-def _brute_min_cost(n: int, on: set[int], off: set[int]) -> tuple[int, int]:
-    cubes = []
-    for spec in itertools.product((0, 1, 2), repeat=n):  # 2 = don't care
-        pts = {
-            v
-            for v in range(1 << n)
-            if all(s == 2 or ((v >> i) & 1) == s for i, s in enumerate(spec))
-        }
-        if not pts & off:
-            cubes.append((frozenset(pts & on), sum(s != 2 for s in spec)))
-    cubes = [c for c in cubes if c[0]]
-    for k in range(len(on) + 1):
-        best = None
-        for combo in itertools.combinations(cubes, k):
-            if on <= set().union(*(c[0] for c in combo)):
-                cost = sum(c[1] for c in combo)
-                best = cost if best is None else min(best, cost)
-        if best is not None:
-            return k, best
-    raise AssertionError
-
-
 def test_guards_are_minimum_on_random_alphabets_of_four_names() -> None:
     rng = np.random.default_rng(12)
     props = ["a", "b", "c", "d"]
@@ -474,7 +452,7 @@ def test_guards_are_minimum_on_random_alphabets_of_four_names() -> None:
         assert all(holds(f, [], [letters[v]]) for v in on)
         assert not any(holds(f, [], [letters[v]]) for v in off)
         if on and off:
-            assert _cost(f) == _brute_min_cost(4, on, off), (str(f), on, off)
+            assert _cost(f) == min_cover_cost(4, on, off), (str(f), on, off)
 
 
 def test_guards_stay_exact_past_the_search_budget(monkeypatch: pytest.MonkeyPatch) -> None:

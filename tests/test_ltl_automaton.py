@@ -17,6 +17,7 @@ from apmdp.ltl import equivalent, holds, parse, to_automaton
 from apmdp.ltl.alphabet import full_alphabet
 from apmdp.ltl.boolmin import minimal_dnf
 from apmdp.ltl.generate import random_formula
+from ltl_brute import min_cover_cost
 
 E: frozenset[str] = frozenset()
 
@@ -230,28 +231,6 @@ def test_equivalent_options() -> None:
         equivalent("a", "a & b", semantics="nope")
 
 
-def _brute_min_cost(props: list[str], on: set[int], off: set[int]) -> tuple[int, int]:
-    n = len(props)
-    cubes = []
-    for spec in itertools.product((0, 1, 2), repeat=n):  # 2 = don't care
-        pts = {
-            v
-            for v in range(1 << n)
-            if all(s == 2 or ((v >> i) & 1) == s for i, s in enumerate(spec))
-        }
-        if not pts & off:
-            cubes.append((pts, sum(s != 2 for s in spec)))
-    for k in range(0, len(on) + 1):
-        best = None
-        for combo in itertools.combinations(cubes, k):
-            if on <= set().union(*(c[0] for c in combo)):
-                cost = sum(c[1] for c in combo)
-                best = cost if best is None else min(best, cost)
-        if best is not None:
-            return k, best
-    raise AssertionError
-
-
 def test_minimal_dnf_is_minimum() -> None:
     rng = np.random.default_rng(3)
     props = ["a", "b", "c"]
@@ -267,7 +246,7 @@ def test_minimal_dnf_is_minimum() -> None:
             assert not holds(f, [], [letters[i]])
         n_cubes = 0 if f.op == "false" else (len(f.args) if f.op == "|" else 1)
         lits = sum(1 for s in f.subformulas() if s.op == "ap")
-        k, cost = _brute_min_cost(props, on, off)
+        k, cost = min_cover_cost(len(props), on, off)
         assert n_cubes == k, (str(f), on, off)
         if f.op != "|" or len({str(x) for x in f.args}) == len(f.args):
             assert lits <= cost or f.op in ("true", "false")
