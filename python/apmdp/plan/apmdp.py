@@ -152,14 +152,20 @@ def plan_apmdp(
     built_before = ctx.build_seconds
     letter = task.letter_of_cell
     memo: dict[tuple[int, int, int], Segment | None] = {}
-    edge_level: dict[tuple[int, int], int] = {}
-    edge_sets: dict[tuple[int, int], tuple[Guard, Guard]] = {}
     highest = ctx.hierarchy.highest
 
     def layout() -> LetterLayout | None:
         # The labelling per room (no pass over the cells), for the blocks' letters.
         props = task.propositions
         return world.letter_layout(props) if 0 < len(props) <= MAX_LAYOUT_PROPS else None
+
+    # The edges' guards and levels are functions of the table and the labelling: shared
+    # by every call on them (the syntactic rule reads the guards' formulas: per call).
+    edges = ctx.edges(letter, task.delta, layout)
+    edge_sets = edges.sets
+    edge_level: dict[tuple[int, int], int] = (
+        {} if rule is LevelRule.SYNTACTIC else edges.levels.setdefault((rule, landmarks), {})
+    )
 
     def masks(q: int, q2: int) -> tuple[Guard, Guard]:
         got = edge_sets.get((q, q2))

@@ -46,6 +46,7 @@ __all__ = [
     "DEFAULT_LABELLINGS",
     "DEFAULT_LOCAL_STATES",
     "MAX_WORLDS",
+    "EdgeCache",
     "LocalRoom",
     "PlanningContext",
     "context_of",
@@ -59,6 +60,8 @@ DEFAULT_LABELLINGS = 64
 MAX_WORLDS = 8
 #: Guards kept per labelling (the cache is emptied when it would hold more).
 MAX_GUARDS = 1024
+#: Transition tables whose edges are kept per labelling (emptied likewise).
+MAX_TABLES = 256
 
 
 @dataclass(frozen=True)
@@ -141,13 +144,30 @@ class Labelling:
         guards: the guards over this labelling by bit set (at most :data:`MAX_GUARDS`).
     """
 
-    __slots__ = ("guards", "lb", "ref", "weights")
+    __slots__ = ("guards", "lb", "ref", "tables", "weights")
 
     def __init__(self, ref: weakref.ref[np.ndarray], lb: LetterBlocks) -> None:
         self.ref = ref
         self.lb = lb
         self.weights = np.left_shift(np.int64(1), np.arange(lb.n_letters, dtype=np.int64))
         self.guards: dict[int, LetterGuard] = {}
+        self.tables: dict[tuple[tuple[int, ...], bytes], EdgeCache] = {}
+
+
+class EdgeCache:
+    """An automaton's edges over one labelling, as AP-MDP sees them (shared by calls).
+
+    Attributes:
+        sets: ``(q, q2) -> (goal, stay)`` guards of each edge asked about.
+        levels: per ``(level rule, landmarks)``, ``(q, q2) -> level`` of each edge (only
+            rules that are functions of the guards are kept here).
+    """
+
+    __slots__ = ("levels", "sets")
+
+    def __init__(self) -> None:
+        self.sets: dict[tuple[int, int], tuple[Guard, Guard]] = {}
+        self.levels: dict[tuple[str, bool], dict[tuple[int, int], int]] = {}
 
 
 def _index_dtype(n: int) -> type[np.signedinteger]:
@@ -368,6 +388,28 @@ class PlanningContext:
                 entry.guards.clear()
             got = LetterGuard(self.hierarchy, letters, letter_of_cell, entry.lb, bits=bits)
             entry.guards[bits] = got
+        return got
+
+    def edges(
+        self,
+        letter_of_cell: np.ndarray,
+        delta: np.ndarray,
+        layout: Callable[[], LetterLayout | None] | None = None,
+    ) -> EdgeCache:
+        """The edge cache of a transition table over a labelling (shared by calls on it).
+
+        Kept with the labelling, at most :data:`MAX_TABLES` tables each; a fresh one for
+        alphabets too large for bit sets.
+        """
+        entry = self._labelling(letter_of_cell, int(delta.shape[1]), layout)
+        if entry is None:
+            return EdgeCache()
+        key = (delta.shape, np.ascontiguousarray(delta).tobytes())
+        got = entry.tables.get(key)
+        if got is None:
+            if len(entry.tables) >= MAX_TABLES:
+                entry.tables.clear()
+            got = entry.tables[key] = EdgeCache()
         return got
 
     @property

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -242,12 +243,19 @@ class LevelSolver:
             and hg.unrestricted
         ):
             # Restricted guards: the blocks' letters answer the level below, no cell mask.
-            n = self.h.n_blocks(level)
-            only2, only = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
-            only2[block2] = only[block] = True
-            in2, in1, _ = self.ctx.children_masks(level, block2, block)
-            goal_r = hs.restricted(level, only2, hs.letters | hg.letters, in2)
-            stay_r = hs.restricted(level, only, hs.letters, in1)
+            # Kept with the (shared) stay guard: functions of the guards and the blocks.
+            key = ("hop", level, block, block2, hg.key)
+            cached = hs.derived.get(key)
+            if cached is None:
+                n = self.h.n_blocks(level)
+                only2, only = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+                only2[block2] = only[block] = True
+                in2, in1, _ = self.ctx.children_masks(level, block2, block)
+                goal_r = hs.restricted(level, only2, hs.letters | hg.letters, in2)
+                stay_r = hs.restricted(level, only, hs.letters, in1)
+                hs.derived[key] = (goal_r, stay_r)
+            else:
+                goal_r, stay_r = cast(tuple[LetterGuard, LetterGuard], cached)
             seg = self.reach(level - 1, start, goal_r, stay_r)
         else:
             boc = self.h.block_of_cell(level)

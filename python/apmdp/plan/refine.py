@@ -16,9 +16,8 @@ sub-problem one level down.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from itertools import pairwise
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
 
@@ -35,9 +34,8 @@ __all__ = ["AbstractPlan", "CorridorRefinement", "HopRefinement", "Refinement", 
 Holes = tuple[Guard, Guard] | None
 
 
-@dataclass(frozen=True, slots=True)
-class AbstractPlan:
-    """An abstract plan to refine.
+class AbstractPlan(NamedTuple):
+    """An abstract plan to refine (a named tuple: one per abstract solve).
 
     Attributes:
         level: its level (>= 1).
