@@ -230,9 +230,7 @@ class LevelSolver:
                 self._remember_hop(block, block2, start, seg)
                 return seg
             else:
-                stay_here = hs.at(local.cells)
-                goal_l = (local.rooms == block2) & (stay_here | hg.at(local.cells))
-                avoid_l = ~(goal_l | ((local.rooms == block) & stay_here))
+                goal_l, avoid_l = self._room_holes(local, block, block2, hs, hg)
                 seg = self.in_room(start, local, goal_l, avoid_l)
         elif hs is None or hg is None:
             seg = self._hop_down(level, start, block, block2)
@@ -264,6 +262,29 @@ class LevelSolver:
             seg = self.reach(level - 1, start, MaskGuard(self.h, goal), MaskGuard(self.h, stay))
         memo[sub] = seg
         return seg
+
+    def _room_holes(
+        self, local: LocalRoom, block: int, block2: int, stay: Guard, goal: Guard
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(goal, avoid)`` over a room's local states for a hop with holes.
+
+        Only ``stay`` cells of the room may be crossed and only ``stay`` or ``goal`` cells
+        of ``block2`` entered; kept with a shared stay guard.
+        """
+        key = ("room", block, block2, goal.key)
+        shared = isinstance(stay, LetterGuard)
+        if shared:
+            assert isinstance(stay, LetterGuard)
+            cached = stay.derived.get(key)
+            if cached is not None:
+                return cast(tuple[np.ndarray, np.ndarray], cached)
+        stay_here = stay.at(local.cells)
+        goal_l = (local.rooms == block2) & (stay_here | goal.at(local.cells))
+        avoid_l = ~(goal_l | ((local.rooms == block) & stay_here))
+        if shared:
+            assert isinstance(stay, LetterGuard)
+            stay.derived[key] = (goal_l, avoid_l)
+        return goal_l, avoid_l
 
     def room_hops(self, start: int, rooms: list[int]) -> Segment | None:
         """The hops of a room plan, each on its room's local model, in one core call.
