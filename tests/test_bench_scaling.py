@@ -24,6 +24,7 @@ def test_two_sizes_two_planners(tmp_path: Path) -> None:
         assert e["exit"] == 0 and not e["timed_out"]
         assert e["solved"] == 2 and e["median_seconds"] > 0
         assert e["peak_rss_mb"] >= e["rss_after_world_mb"] > 0
+        assert e["first_call_seconds"] > 0
     assert table[0]["cells"] < table[2]["cells"]
     for spec in specs:
         assert result["comparisons"][spec]["n"] == 2

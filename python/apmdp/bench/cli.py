@@ -103,6 +103,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             memory_limit_mb=args.memory_limit,
             resume=args.resume,
             progress=progress,
+            repeat=args.repeat,
         )
         print(scaling_markdown(result))
         return 0

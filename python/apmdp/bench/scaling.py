@@ -3,8 +3,10 @@
 The tasks of each world are generated once, in this process (``DIR/<world>/tasks.json``);
 then each (world, method) pair runs in a fresh Python process (``python -m
 apmdp.bench.scaling --child ...``) that builds the world, records its resident memory,
-reads the tasks and runs an ordinary benchmark (:func:`apmdp.bench.run.run_benchmark`)
-with that one method into ``DIR/<world>/<method>/``. The process' peak resident set size
+reads the tasks, plans the first task once and times it apart (the first call, with the
+planner's one-off builds: the successor table, the block graphs, ...), then runs an
+ordinary benchmark (:func:`apmdp.bench.run.run_benchmark`) with that one method into
+``DIR/<world>/<method>/``. The process' peak resident set size
 (``getrusage``) is then the planner's peak memory with the world loaded; the memory after
 building the world is reported beside it. Both planners get the same tasks (same seed).
 A child that passes its time or resident-memory limit is killed; the rows it finished
@@ -97,6 +99,22 @@ def _child(argv: Sequence[str]) -> int:
     }
     output_folder(a.out)
     write_json_atomic(a.out / "child.json", info)
+    if taskset.tasks:  # the first call, with the planner's one-off builds, timed apart
+        import apmdp.plan
+
+        t1 = time.perf_counter()
+        first = apmdp.plan.plan(
+            world,
+            taskset.tasks[0].formula,
+            method=a.method,
+            objective=str(cfg["objective"]),
+            **(cfg.get("plan_options") or {}),
+        )
+        info["first_call_seconds"] = time.perf_counter() - t1
+        info["first_call_status"] = str(first.status)
+        info["rss_after_first_call_mb"] = _current_rss_mb()
+        del first
+        write_json_atomic(a.out / "child.json", info)
     run = run_benchmark(
         world,
         a.out,
@@ -112,6 +130,7 @@ def _child(argv: Sequence[str]) -> int:
         progress=False,
         figures=False,
         taskset=taskset,
+        repeat=int(cfg.get("repeat", 1)),
     )
     info["peak_rss_mb"] = _rss_mb()
     info["tasks_done"] = run.summary["n_tasks"]
@@ -207,6 +226,7 @@ def _collect(out: Path, spec: str, method: str, elapsed: float, rc: int | None) 
         "total_seconds": sum(secs),
         "median_backups": med(backups) if backups else None,
         "build_seconds": info.get("build_seconds"),
+        "first_call_seconds": info.get("first_call_seconds"),
         "rss_after_world_mb": info.get("rss_after_world_mb"),
         "peak_rss_mb": info.get("peak_rss_mb") or info.get("peak_rss_after_world_mb"),
         "wall_seconds": elapsed,
@@ -231,6 +251,7 @@ def run_scaling(
     resume: bool = False,
     progress: bool = True,
     max_cells: Mapping[str, int | None] | None = None,
+    repeat: int = 1,
 ) -> dict[str, Any]:
     """Measure every method on every world size, each in its own process.
 
@@ -255,6 +276,8 @@ def run_scaling(
         max_cells: per method, the largest world (free cells) it runs on; larger ones get
             a "skipped" row. Default ``{"pmdp": PMDP_MAX_CELLS}``; ``None`` for a method:
             no limit.
+        repeat: plan every task this many times per method, keeping the fastest time
+            (the first call of a child, with its one-off builds, is reported beside it).
 
     Returns:
         ``{"table": [...], "settings": {...}}`` (also in ``scaling.json``).
@@ -285,6 +308,7 @@ def run_scaling(
         "plan_options": dict(plan_options or {}),
         "resume": resume,
         "memory_limit_mb": memory_limit_mb,
+        "repeat": int(repeat),
     }
     table = []
     for spec in specs:
@@ -359,6 +383,7 @@ def _skipped(
         "total_seconds": 0.0,
         "median_backups": None,
         "build_seconds": None,
+        "first_call_seconds": None,
         "rss_after_world_mb": None,
         "peak_rss_mb": None,
         "wall_seconds": 0.0,
@@ -402,9 +427,9 @@ def scaling_markdown(result: Mapping[str, Any]) -> str:
     lines = [
         f"# Scaling: {s['tasks']} tasks per world, objective `{s['objective']}`, seed {s['seed']}",
         "",
-        "| world | cells | method | solved | median s | max s | median backups "
+        "| world | cells | method | solved | median s | max s | first call s | median backups "
         "| world build s | RSS after world MB | peak RSS MB | notes |",
-        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---|",
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
 
     def f(v: Any, d: int = 3) -> str:
@@ -425,7 +450,8 @@ def scaling_markdown(result: Mapping[str, Any]) -> str:
             note = "; ".join(x for x in (note, "tasks by the blocks rule") if x)
         lines.append(
             f"| `{e['world']}` | {f(e['cells'])} | {e['method']} | {e['solved']}/{s['tasks']} "
-            f"| {f(e['median_seconds'])} | {f(e['max_seconds'])} | {f(e['median_backups'], 0)} "
+            f"| {f(e['median_seconds'])} | {f(e['max_seconds'])} "
+            f"| {f(e.get('first_call_seconds'), 2)} | {f(e['median_backups'], 0)} "
             f"| {f(e['build_seconds'], 2)} | {f(e['rss_after_world_mb'], 0)} "
             f"| {f(e['peak_rss_mb'], 0)} | {note} |"
         )
