@@ -426,3 +426,27 @@ def test_letter_cache_is_lru_and_bounded_by_bytes(monkeypatch) -> None:
     assert w.letters(["room_2"])[1] is not b
     lay = w.letter_layout(["room_2", "cell_1_1_1"])
     assert lay.letters == tuple(w.letters(["room_2", "cell_1_1_1"])[0])
+
+
+@pytest.mark.parametrize("built", [False, True])
+def test_successors_and_room_cells_without_world_sized_arrays(built) -> None:
+    from apmdp.errors import CellError, UnknownPlaceError
+
+    for w in (
+        worlds.grid(2, 2, 2, 3, internal_walls=True, connection="stairs"),
+        worlds.grid(3, 2, 2, 4, connection="open"),
+        worlds.grid(2, 3, 2, 3),
+    ):
+        idx = np.arange(w.n_cells)[::-1]
+        if built:
+            w.successor_table()
+        got = w.successors(idx)
+        assert got.dtype == np.int32 and np.array_equal(got, w.successor_table()[idx])
+        for k in range(len(w.rooms)):
+            cells = w.room_cells(k)
+            assert np.array_equal(cells, np.flatnonzero(w.room_index == k))
+            assert not cells.flags.writeable
+        with pytest.raises(CellError):
+            w.successors([w.n_cells])
+        with pytest.raises(UnknownPlaceError):
+            w.room_cells(len(w.rooms))

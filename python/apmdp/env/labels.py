@@ -167,6 +167,7 @@ class Labelling:
         self._letters: OrderedDict[tuple[str, ...], tuple[list[frozenset[str]], np.ndarray]]
         self._letters = OrderedDict()
         self._room_first: np.ndarray | None = None
+        self._runs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def resolve(self, name: str) -> tuple[str, Any] | None:
         """``("place", Place)``, ``("room", k)``, ``("floor", k)``, ``("cell", i)`` or None."""
@@ -352,14 +353,34 @@ class Labelling:
             self._layouts.popitem(last=False)
         return lay
 
+    def room_runs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The runs of equal rooms in cell order, grouped by room (cached).
+
+        Returns:
+            ``(starts, ends, ptr)``: int64 run bounds (``ends`` exclusive), sorted by room
+            and then by position; room k's runs are ``ptr[k]:ptr[k+1]``.
+        """
+        if self._runs is None:
+            ri = self._w.room_index
+            n = ri.shape[0]
+            starts = np.flatnonzero(ri[1:] != ri[:-1]) + 1
+            starts = np.concatenate([np.zeros(1, dtype=np.int64), starts.astype(np.int64)])
+            ends = np.append(starts[1:], n)
+            room = ri[starts]
+            order = np.argsort(room, kind="stable")
+            ptr = np.zeros(len(self._w.rooms) + 1, dtype=np.int64)
+            np.cumsum(np.bincount(room, minlength=len(self._w.rooms)), out=ptr[1:])
+            runs = (starts[order], ends[order], ptr)
+            for a in runs:
+                a.setflags(write=False)
+            self._runs = runs
+        return self._runs
+
     def room_first(self) -> np.ndarray:
         """int64 [len(rooms)]: the first cell (in index order) of every room (cached)."""
         if self._room_first is None:
-            ri = self._w.room_index
-            starts = np.flatnonzero(ri[1:] != ri[:-1]) + 1
-            starts = np.concatenate([np.zeros(1, dtype=starts.dtype), starts])
-            _, first = np.unique(ri[starts], return_index=True)
-            out = starts[first].astype(np.int64)
+            starts, _, ptr = self.room_runs()
+            out = starts[ptr[:-1]]
             out.setflags(write=False)
             self._room_first = out
         return self._room_first

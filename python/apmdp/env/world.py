@@ -642,6 +642,69 @@ class World:
             self._succ = succ
         return self._succ
 
+    def successors(self, cells: object) -> np.ndarray:
+        """The successor table's rows of some cells, without building the whole table.
+
+        Read from :meth:`successor_table` when it is built; otherwise computed from the
+        cells' coordinates (one search over the sorted free cells per move), so a room's
+        moves cost its own size, not the world's.
+
+        Args:
+            cells: int free-cell indices, shape [k].
+
+        Returns:
+            int32 [k, 6]: ``successor_table()[cells]``.
+
+        Raises:
+            CellError: an index outside 0..n_cells-1.
+        """
+        idx = as_int_array(cells, "cells").reshape(-1).astype(np.int64)
+        if idx.size and (int(idx.min()) < 0 or int(idx.max()) >= self.n_cells):
+            raise CellError(f"cell indices must be in 0..{self.n_cells - 1}")
+        if self._succ is not None:
+            return self._succ[idx]
+        nx, ny, nz = self._shape
+        v = self._lin[idx].astype(np.int64)
+        xyz = np.stack([v % nx, (v // nx) % ny, v // (nx * ny)], axis=1)
+        out = np.empty((idx.shape[0], 6), dtype=np.int32)
+        lin = self._lin
+        for a, delta in enumerate(DELTAS.tolist()):
+            t = xyz + np.asarray(delta, dtype=np.int64)
+            inside = ((t >= 0) & (t < np.array([nx, ny, nz]))).all(axis=1)
+            tv = np.where(inside, t[:, 2] * (nx * ny) + t[:, 1] * nx + t[:, 0], 0)
+            tv = tv.astype(lin.dtype)
+            j = np.minimum(np.searchsorted(lin, tv), lin.shape[0] - 1)
+            out[:, a] = np.where(inside & (lin[j] == tv), j, idx)
+        return out
+
+    def room_cells(self, room: int) -> np.ndarray:
+        """The free cells of one room, by room *index* (into :attr:`rooms`), ascending.
+
+        From the runs of equal rooms in cell order (one pass over :attr:`room_index`,
+        once, then a sort of the runs: a room of a generated grid is a run per row),
+        not from a sort of all cells.
+
+        Args:
+            room: the room's index, 0..len(rooms)-1.
+
+        Returns:
+            int64 [room_sizes[room]] (read-only).
+
+        Raises:
+            UnknownPlaceError: ``room`` is not a room index.
+        """
+        if not _is_int(room) or not 0 <= int(room) < len(self._rooms):
+            raise UnknownPlaceError(
+                f"room index {room!r} is not in 0..{len(self._rooms) - 1} of world {self._name!r}"
+            )
+        starts, ends, ptr = self._labelling.room_runs()
+        lo, hi = int(ptr[room]), int(ptr[room + 1])
+        s, e = starts[lo:hi], ends[lo:hi]
+        counts = e - s
+        out = np.repeat(s - np.cumsum(counts) + counts, counts) + np.arange(int(counts.sum()))
+        out.setflags(write=False)
+        return out
+
     def transition_csr(
         self, slip: float | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
