@@ -418,7 +418,9 @@ def test_ltl_deepest_formulas_print_simplify_and_translate() -> None:
         except InvalidArgumentError as exc:  # nested <-> copy their operands
             assert "would have" in str(exc)
         try:
-            aut = to_automaton(f, max_states=500)
+            # No time limit: under load a deep formula may take long, and the test is
+            # about the state and term budgets, never the clock.
+            aut = to_automaton(f, max_states=500, time_limit=None)
         except AutomatonTooLargeError as exc:
             assert exc.limit in ("max_states", "dnf_terms")
         else:
