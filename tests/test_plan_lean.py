@@ -18,7 +18,7 @@ from apmdp.plan.context import PlanningContext, context_of
 from apmdp.plan.guards import Guard, LetterGuard, MaskGuard
 from apmdp.plan.result import PlanStats
 from apmdp.plan.solver import Solver, SolverSettings
-from apmdp.plan.task import prepare_task
+from apmdp.plan.task import build_task
 
 
 @pytest.mark.parametrize("objective", ["steps", "paper"])
@@ -97,7 +97,7 @@ def test_room_cache_is_bounded() -> None:
 
 
 def _sets(w: World, formula: str) -> list[tuple[Guard, np.ndarray]]:
-    task = prepare_task(w, formula)
+    task = build_task(w, formula)
     ctx = context_of(w)
     out = []
     n_letters = task.delta.shape[1]
