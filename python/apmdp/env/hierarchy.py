@@ -14,14 +14,17 @@ guards that answer ``determines`` per level from their own data).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
 from apmdp.errors import RoomSplitError, UnknownPlaceError, WorldError
 
-__all__ = ["BlockGraph", "Hierarchy", "Partition", "partition"]
+__all__ = ["MOVE_CHUNK", "BlockGraph", "Hierarchy", "Partition", "partition"]
+
+#: Cells whose moves a block graph reads at a time (2^20: 24 MB of successor rows).
+MOVE_CHUNK = 1 << 20
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,9 +117,9 @@ class BlockGraph:
     Block A is adjacent to block B when some action moves a cell of A into B (horizontal
     neighbours, or a vertical opening such as the shaft). The relation is symmetric, since
     moves between free cells are reversible. What depends on the moves is computed on first
-    use: the rooms' adjacency from one pass over the successor table, a higher level's from
-    the level below (two blocks are adjacent iff two of their sub-blocks are), the boundary
-    cells (the world's API only) from a pass over the successor table.
+    use: the rooms' adjacency from one pass over the moves (in chunks), a higher level's
+    from the level below (two blocks are adjacent iff two of their sub-blocks are), the
+    boundary cells (the world's API only) from a pass over the moves.
 
     Blocks are named by *number* in the methods of the world's API (``neighbours``,
     ``adjacent``, ``boundary``, ``pairs``: ``room_N`` / ``floor_N``) and by *index* k
@@ -139,7 +142,7 @@ class BlockGraph:
         block_of_cell: np.ndarray,
         sizes: np.ndarray,
         parent: np.ndarray | None,
-        successors: Callable[[], np.ndarray],
+        moves: Callable[[int, int], np.ndarray],
         below: BlockGraph | None = None,
     ) -> None:
         self.level = level
@@ -148,7 +151,7 @@ class BlockGraph:
         self.block_of_cell = block_of_cell
         self.sizes = sizes
         self.parent = parent
-        self._successors = successors
+        self._moves = moves
         #: The block graph of the level below (its edges give this level's), if any.
         self.below = below
         self._pos: dict[int, int] | None = None
@@ -182,14 +185,15 @@ class BlockGraph:
                 up = up[up[:, 0] != up[:, 1]]
                 key = np.unique(up[:, 0] * nb + up[:, 1])
             else:
-                succ = self._successors()
                 boc = self.block_of_cell
                 keys = []
-                for a in range(succ.shape[1]):
-                    dst = boc[succ[:, a]]
-                    cross = dst != boc
-                    src = boc[cross].astype(np.int64)
-                    keys.append(np.unique(src * nb + dst[cross].astype(np.int64)))
+                for lo, succ in self._chunks():
+                    here = boc[lo : lo + succ.shape[0]]
+                    for a in range(succ.shape[1]):
+                        dst = boc[succ[:, a]]
+                        cross = dst != here
+                        src = here[cross].astype(np.int64)
+                        keys.append(np.unique(src * nb + dst[cross].astype(np.int64)))
                 key = np.unique(np.concatenate(keys)) if keys else np.zeros(0, dtype=np.int64)
             src, dst_b = key // nb, key % nb
             degree = np.bincount(src, minlength=nb).astype(np.int32)
@@ -276,16 +280,17 @@ class BlockGraph:
     def _boundaries(self) -> tuple[np.ndarray, np.ndarray]:
         """``(indptr [m+1], cells)``: the boundary cells of edge e, sorted, built once."""
         if self._boundary is None:
-            succ = self._successors()
             boc = self.block_of_cell
             nb = self.n_blocks
-            n = succ.shape[0]
+            n = boc.shape[0]
             pairs, cells = [], []
-            for act in range(succ.shape[1]):
-                dst = boc[succ[:, act]]
-                cross = np.flatnonzero(dst != boc)
-                pairs.append(boc[cross].astype(np.int64) * nb + dst[cross])
-                cells.append(cross)
+            for lo, succ in self._chunks():
+                here = boc[lo : lo + succ.shape[0]]
+                for act in range(succ.shape[1]):
+                    dst = boc[succ[:, act]]
+                    cross = np.flatnonzero(dst != here)
+                    pairs.append(here[cross].astype(np.int64) * nb + dst[cross])
+                    cells.append(cross + lo)
             pair, cell = np.concatenate(pairs), np.concatenate(cells)
             if nb * nb * n < 2**62:
                 key = np.unique(pair * n + cell)
@@ -303,6 +308,12 @@ class BlockGraph:
                 arr.setflags(write=False)
             self._boundary = (indptr, boundary)
         return self._boundary
+
+    def _chunks(self) -> Iterator[tuple[int, np.ndarray]]:
+        """The successor table in chunks of :data:`MOVE_CHUNK` cells: ``(first cell, rows)``."""
+        n = self.block_of_cell.shape[0]
+        for lo in range(0, n, MOVE_CHUNK):
+            yield lo, self._moves(lo, min(lo + MOVE_CHUNK, n))
 
     def __repr__(self) -> str:
         return f"BlockGraph(level={self.level}, blocks={self.n_blocks})"
@@ -322,8 +333,9 @@ class Hierarchy:
     :meth:`determines` on an explicit mask.
 
     Args:
-        successors: returns the int32 [n_cells, n_actions] successor table (called when
-            the adjacency is first needed: a level question needs only the partitions).
+        moves: ``moves(lo, hi)`` returns the successor table's rows of cells ``lo .. hi-1``
+            (int32 [hi - lo, n_actions]); read in chunks when an adjacency is first needed
+            (a level question needs only the partitions), so no world-sized table is needed.
         levels: per level >= 1, lowest first: ``(block numbers, block index of every
             cell, cells per block)``; each partition must refine the next one.
 
@@ -336,7 +348,7 @@ class Hierarchy:
 
     def __init__(
         self,
-        successors: Callable[[], np.ndarray],
+        moves: Callable[[int, int], np.ndarray],
         levels: list[tuple[tuple[int, ...], np.ndarray, np.ndarray]],
     ) -> None:
         if not levels:
@@ -349,9 +361,7 @@ class Hierarchy:
                 parent = np.zeros(len(blocks), dtype=np.int64)
                 parent[index] = levels[i + 1][1]
                 parent.setflags(write=False)
-            graphs.append(
-                BlockGraph(i + 1, tuple(blocks), index, sizes, parent, successors, graphs[-1])
-            )
+            graphs.append(BlockGraph(i + 1, tuple(blocks), index, sizes, parent, moves, graphs[-1]))
         self.graphs = graphs
         self.top = len(levels)
         self._boc = {lv: g.block_of_cell for lv, g in enumerate(graphs) if g is not None}

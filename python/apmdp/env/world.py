@@ -763,18 +763,20 @@ class World:
         :meth:`level` are views of it.
         """
         if self._hierarchy is None:
-            # The hierarchy reads the moves through a weak reference: whoever keeps the
-            # hierarchy (a planner's cache) does not keep the world alive.
+            # The hierarchy reads the moves in chunks of the successor table (faster than
+            # World.successors from coordinates over the whole world), through a weak
+            # reference: whoever keeps the hierarchy (a planner's cache) does not keep the
+            # world alive.
             table = weakref.WeakMethod(self.successor_table)
 
-            def successors() -> np.ndarray:
+            def moves(lo: int, hi: int) -> np.ndarray:
                 method = table()
                 if method is None:
                     raise WorldError("the world of this hierarchy is gone")
-                return method()
+                return method()[lo:hi]
 
             self._hierarchy = Hierarchy(
-                successors,
+                moves,
                 [
                     (self._rooms, self._room_index, self._room_sizes),
                     (self._floors, self._floor_index, self._floor_sizes),

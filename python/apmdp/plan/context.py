@@ -170,10 +170,6 @@ class EdgeCache:
         self.levels: dict[tuple[str, bool], dict[tuple[int, int], int]] = {}
 
 
-def _index_dtype(n: int) -> type[np.signedinteger]:
-    return np.int32 if n < 2**31 else np.int64
-
-
 class PlanningContext:
     """What AP-MDP builds from one world, kept for every planning call on it.
 
@@ -184,7 +180,6 @@ class PlanningContext:
 
     Attributes:
         hierarchy: the world's hierarchy.
-        succ: the world's successor table (read-only).
         n_cells: number of free cells.
         max_local_states: the room cache's bound.
         max_labellings: the letter-blocks cache's bound.
@@ -199,14 +194,12 @@ class PlanningContext:
         max_labellings: int = DEFAULT_LABELLINGS,
     ) -> None:
         self.hierarchy: Hierarchy = world.hierarchy
-        self.succ = world.successor_table()
-        self.n_cells = int(self.succ.shape[0])
+        self.n_cells = int(world.n_cells)
         self.max_local_states = int(max_local_states)
         self.max_labellings = int(max_labellings)
         self._world = weakref.ref(world)
         self._cell_mdp: MDP | None = None
         self._block_mdps: dict[int, MDP] = {}
-        self._members: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._local: OrderedDict[int, LocalRoom] = OrderedDict()
         self._local_states = 0
         self._children: dict[tuple[int, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -216,14 +209,22 @@ class PlanningContext:
 
     # ------------------------------------------------------------------ shared models
 
+    def _alive(self) -> World:
+        world = self._world()
+        if world is None:
+            raise RuntimeError("the world of this planning context is gone")
+        return world
+
     def cell_mdp(self) -> MDP:
         """The level-0 MDP: the world's own deterministic one (fetched once)."""
         if self._cell_mdp is None:
-            world = self._world()
-            if world is None:
-                raise RuntimeError("the world of this planning context is gone")
-            self._cell_mdp = world.to_mdp(0.0)
+            self._cell_mdp = self._alive().to_mdp(0.0)
         return self._cell_mdp
+
+    @property
+    def succ(self) -> np.ndarray:
+        """The world's successor table (a level-0 solve over the whole world needs it)."""
+        return self._alive().successor_table()
 
     def block_mdp(self, level: int) -> MDP:
         """The MDP of the level's block graph ("to block b" actions; built once)."""
@@ -234,19 +235,6 @@ class PlanningContext:
             mdp = self._block_mdps[level] = MDP.from_successors(table)
             self.build_seconds += time.perf_counter() - t0
         return mdp
-
-    def cells_of(self, level: int, block: int) -> np.ndarray:
-        """The cells of one block of ``level``, ascending (from one sort per level)."""
-        members = self._members.get(level)
-        if members is None:
-            boc = self.hierarchy.block_of_cell(level)
-            nb = self.hierarchy.n_blocks(level)
-            order = np.argsort(boc, kind="stable").astype(_index_dtype(self.n_cells))
-            ptr = np.zeros(nb + 1, dtype=np.int64)
-            np.cumsum(np.bincount(boc, minlength=nb), out=ptr[1:])
-            members = self._members[level] = (order, ptr)
-        order, ptr = members
-        return order[int(ptr[block]) : int(ptr[block + 1])]
 
     def local_room(self, room: int) -> LocalRoom:
         """The level-0 successor table of one room and its outside neighbours (cached).
@@ -262,8 +250,9 @@ class PlanningContext:
             self._local.move_to_end(room)
             return local
         t0 = time.perf_counter()
-        inside = self.cells_of(1, room).astype(np.int64)
-        succ = self.succ[inside]
+        world = self._alive()
+        inside = np.asarray(world.room_cells(room), dtype=np.int64)
+        succ = world.successors(inside)
         flat = succ.reshape(-1)
         m = inside.shape[0]
         pos = np.searchsorted(inside, flat)

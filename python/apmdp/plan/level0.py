@@ -36,7 +36,7 @@ class CellSolver:
     Args:
         cell_mdp: returns the world's level-0 MDP (called only by a level-0 solve).
         n_cells: the number of free cells.
-        succ: the world's successor table (for the start copies).
+        table: returns the world's successor table (for the start copies).
         solver: the planning call's solver.
         stats: the planning call's stats.
         memo: the planning call's memo.
@@ -49,14 +49,14 @@ class CellSolver:
         self,
         cell_mdp: Callable[[], MDP],
         n_cells: int,
-        succ: np.ndarray | None,
+        table: Callable[[], np.ndarray] | None,
         solver: Solver,
         stats: PlanStats,
         memo: Memo,
     ) -> None:
         self._cell_mdp = cell_mdp
         self.n_cells = n_cells
-        self.succ = succ
+        self._table = table
         self.solver = solver
         self.stats = stats
         self.memo = memo
@@ -77,8 +77,8 @@ class CellSolver:
         return mdp
 
     def _copy(self, start: int) -> MDP:
-        assert self.succ is not None
-        succ = self.succ
+        assert self._table is not None
+        succ = self._table()
         table = np.vstack([succ, succ[start][None, :]])
         return MDP.from_successors(np.ascontiguousarray(table, dtype=np.int32))
 

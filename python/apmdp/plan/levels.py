@@ -81,7 +81,9 @@ class LevelSolver:
         self.refinement: Refinement = refinement or HopRefinement()
         #: Every sub-problem answered in this planning call.
         self.memo: Memo = {}
-        self.cells = CellSolver(ctx.cell_mdp, ctx.n_cells, ctx.succ, solver, stats, self.memo)
+        self.cells = CellSolver(
+            ctx.cell_mdp, ctx.n_cells, lambda: ctx.succ, solver, stats, self.memo
+        )
         self._landmarks: dict[tuple[int, int], tuple[Guard, Guard, _Landmark | None]] = {}
         #: Per (room, room2), the starts of the memoised hops between them.
         self._room_starts: dict[tuple[int, int], list[int]] = {}
