@@ -190,6 +190,9 @@ def test_sigint_at_any_poll_of_a_chain_and_the_reachability_calls():
         lambda: mdp.forward_reachable(0),
         lambda: mdp.backward_reachable(corner, everything),
     ]
+    # The conversions of a large model's arrays back to numpy also release the GIL and poll.
+    costly = apmdp.MDP.from_successors(table, cost=np.ones(table.size))
+    calls += [mdp.to_csr, mdp.successors, lambda: costly.cost, slippery_ring(N).to_csr]
     for call in calls:
         assert_interruptible(call)
     c = solver.reach_chain(hops, 0)

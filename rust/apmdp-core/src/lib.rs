@@ -33,7 +33,7 @@ pub use graph::completable;
 pub use mdp::{Mdp, Transitions};
 pub use plan::{extract_plan, extract_plan_with_stop, Plan};
 pub use product::{build_product, Automaton, Product, DEFAULT_MAX_PRODUCT_STATES};
-pub use stop::{Interrupted, POLL_EVERY};
+pub use stop::{collect_with_stop, Interrupted, POLL_EVERY};
 pub use vi::{
     solve, Init, Method, Objective, ObjectiveKind, Options, Order, Problem, Solution, Status,
     DEFAULT_MAX_SWEEPS, DEFAULT_TOL, MAX_THREADS, PAPER_FAIL_REWARD, PAPER_GAMMA,

@@ -134,6 +134,23 @@ pub(crate) fn collect<T>(
     Ok(out)
 }
 
+/// `(0..len).map(f).collect()` polling the caller's stop flag once per block of
+/// [`POLL_EVERY`] items: a long conversion of a model's arrays (for a binding) that stops
+/// when asked.
+///
+/// ```
+/// use apmdp_core::collect_with_stop;
+/// assert_eq!(collect_with_stop(3, |i| i * 2, &|| false), Ok(vec![0, 2, 4]));
+/// assert!(collect_with_stop(1 << 20, |i| i, &|| true).is_err());
+/// ```
+pub fn collect_with_stop<T>(
+    len: usize,
+    f: impl FnMut(usize) -> T,
+    stop: &dyn Fn() -> bool,
+) -> Result<Vec<T>, Interrupted> {
+    collect(len, &Poller::new(stop), f)
+}
+
 /// `vec![value; len]`, written in blocks with a poll between blocks: a large array's pages
 /// are first touched here (which can take long on a loaded machine), not at random later.
 pub(crate) fn filled<T: Clone>(

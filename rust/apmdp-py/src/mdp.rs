@@ -5,7 +5,7 @@ use std::sync::Arc;
 use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
-use apmdp_core::{Mdp, Transitions};
+use apmdp_core::{collect_with_stop, Mdp, Transitions};
 
 use crate::errors::{argument_error, interrupted, model_error, solve_error};
 use crate::interrupt::detached;
@@ -209,19 +209,24 @@ impl PyMdp {
     }
 
     /// The per-row costs, or None (one per row).
-    fn cost<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
-        self.inner.cost().map(|c| PyArray1::from_slice(py, c))
+    fn cost<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
+        let core = &self.inner;
+        let Some(c) = core.cost() else {
+            return Ok(None);
+        };
+        let out = detached(py, |stop| collect_with_stop(c.len(), |i| c[i], stop))?;
+        Ok(Some(PyArray1::from_vec(py, out.map_err(interrupted)?)))
     }
 
     /// The successor table `int64[n_states * n_actions]` of a deterministic MDP, else None.
-    fn successors<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<i64>>> {
-        match self.inner.transitions() {
-            Transitions::Deterministic { succ, .. } => Some(PyArray1::from_vec(
-                py,
-                succ.iter().map(|&x| x as i64).collect(),
-            )),
-            Transitions::Sparse { .. } => None,
-        }
+    fn successors<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray1<i64>>>> {
+        let Transitions::Deterministic { succ, .. } = self.inner.transitions() else {
+            return Ok(None);
+        };
+        let out = detached(py, |stop| {
+            collect_with_stop(succ.len(), |i| succ[i] as i64, stop)
+        })?;
+        Ok(Some(PyArray1::from_vec(py, out.map_err(interrupted)?)))
     }
 
     /// CSR arrays `(state_ptr, row_ptr, col, prob)` (for either storage).
@@ -229,21 +234,20 @@ impl PyMdp {
     fn to_csr<'py>(
         &self,
         py: Python<'py>,
-    ) -> (
+    ) -> PyResult<(
         Bound<'py, PyArray1<i64>>,
         Bound<'py, PyArray1<i64>>,
         Bound<'py, PyArray1<i64>>,
         Bound<'py, PyArray1<f64>>,
-    ) {
-        let (sp, rp, col, prob): (Vec<i64>, Vec<i64>, Vec<i64>, Vec<f64>) =
-            match self.inner.transitions() {
+    )> {
+        let n = self.inner.n_states();
+        let arrays = detached(py, |stop| -> Result<_, apmdp_core::Interrupted> {
+            Ok(match self.inner.transitions() {
                 Transitions::Deterministic { n_actions, succ } => (
-                    (0..=self.inner.n_states())
-                        .map(|s| (s * n_actions) as i64)
-                        .collect(),
-                    (0..=succ.len()).map(|r| r as i64).collect(),
-                    succ.iter().map(|&x| x as i64).collect(),
-                    vec![1.0; succ.len()],
+                    collect_with_stop(n + 1, |s| (s * n_actions) as i64, stop)?,
+                    collect_with_stop(succ.len() + 1, |r| r as i64, stop)?,
+                    collect_with_stop(succ.len(), |r| succ[r] as i64, stop)?,
+                    collect_with_stop(succ.len(), |_| 1.0, stop)?,
                 ),
                 Transitions::Sparse {
                     state_ptr,
@@ -251,17 +255,19 @@ impl PyMdp {
                     col,
                     prob,
                 } => (
-                    state_ptr.iter().map(|&x| x as i64).collect(),
-                    row_ptr.iter().map(|&x| x as i64).collect(),
-                    col.iter().map(|&x| x as i64).collect(),
-                    prob.clone(),
+                    collect_with_stop(state_ptr.len(), |i| state_ptr[i] as i64, stop)?,
+                    collect_with_stop(row_ptr.len(), |i| row_ptr[i] as i64, stop)?,
+                    collect_with_stop(col.len(), |i| col[i] as i64, stop)?,
+                    collect_with_stop(prob.len(), |i| prob[i], stop)?,
                 ),
-            };
-        (
+            })
+        })?;
+        let (sp, rp, col, prob) = arrays.map_err(interrupted)?;
+        Ok((
             PyArray1::from_vec(py, sp),
             PyArray1::from_vec(py, rp),
             PyArray1::from_vec(py, col),
             PyArray1::from_vec(py, prob),
-        )
+        ))
     }
 }
