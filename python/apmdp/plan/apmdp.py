@@ -230,8 +230,8 @@ def plan_apmdp(
         if failed is not None and failed > 0:
             # A sub-goal was reached where the next one is unreachable: repair the
             # hand-offs with the cells from which the rest of the path can be completed.
-            edges = [masks(q, q2) for q, q2 in pairwise(path)]
-            allowed = _completable(ctx, [(g.mask, s.mask) for g, s in edges])
+            sets = [masks(q, q2) for q, q2 in pairwise(path)]
+            allowed = _completable(ctx, [(g.mask, s.mask) for g, s in sets])
             if allowed[0][start]:
                 stats.fallbacks.append(
                     f"hand-off repair on path {list(path)} (failed at edge {failed})"
