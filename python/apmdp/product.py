@@ -117,7 +117,5 @@ def build_product(
             raise InvalidArgumentError(f"{name} is {_show(value)}, out of range [0, {bound})")
         ids.append(int(value))
     cap = _integer("max_states", max_states, minimum=1, cap=_MAX_IDS)
-    core, state, q, p_acc, p_rej = _core.build_product(
-        world._core, letters, d, ids[0], acc, rej, ids[1], max_states=cap
-    )
-    return Product(MDP._wrap(core), state, q, p_acc, p_rej)
+    p = _core.build_product(world._core, letters, d, ids[0], acc, rej, ids[1], max_states=cap)
+    return Product(MDP._wrap(p.mdp), p.state, p.q, p.accepting, p.rejecting)

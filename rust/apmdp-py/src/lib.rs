@@ -24,6 +24,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<solve::PySolution>()?;
     m.add_class::<solve::PyReach>()?;
     m.add_class::<solve::PyChain>()?;
+    m.add_class::<product::PyProduct>()?;
     let names = |kinds: &[apmdp_core::ObjectiveKind]| -> Vec<&'static str> {
         kinds.iter().map(|k| k.name()).collect()
     };

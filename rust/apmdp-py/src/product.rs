@@ -11,20 +11,32 @@ use crate::errors::{argument_error, model_error};
 use crate::interrupt::detached;
 use crate::mdp::PyMdp;
 
-type RawProduct<'py> = (
-    PyMdp,
-    Bound<'py, PyArray1<u32>>,
-    Bound<'py, PyArray1<u32>>,
-    Bound<'py, PyArray1<bool>>,
-    Bound<'py, PyArray1<bool>>,
-);
+/// The result of `build_product` (see `apmdp.Product`).
+#[pyclass(frozen, name = "Product", module = "apmdp._core")]
+pub struct PyProduct {
+    /// The product MDP.
+    #[pyo3(get)]
+    mdp: Py<PyMdp>,
+    /// World state of each product state.
+    #[pyo3(get)]
+    state: Py<PyArray1<u32>>,
+    /// Automaton state of each product state.
+    #[pyo3(get)]
+    q: Py<PyArray1<u32>>,
+    /// Product states whose automaton state is accepting.
+    #[pyo3(get)]
+    accepting: Py<PyArray1<bool>>,
+    /// Product states whose automaton state is rejecting.
+    #[pyo3(get)]
+    rejecting: Py<PyArray1<bool>>,
+}
 
 /// Builds the product; `apmdp.build_product` documents the arguments.
 #[pyfunction]
 #[pyo3(signature = (world, letter_of_state, delta, q0, accepting, rejecting, start, *, max_states=None))]
 #[allow(clippy::too_many_arguments)]
-pub fn build_product<'py>(
-    py: Python<'py>,
+pub fn build_product(
+    py: Python<'_>,
     world: &PyMdp,
     letter_of_state: PyReadonlyArray1<'_, i64>,
     delta: PyReadonlyArray2<'_, i64>,
@@ -33,7 +45,7 @@ pub fn build_product<'py>(
     rejecting: PyReadonlyArray1<'_, bool>,
     start: usize,
     max_states: Option<usize>,
-) -> PyResult<RawProduct<'py>> {
+) -> PyResult<PyProduct> {
     let max_states = max_states.unwrap_or(apmdp_core::DEFAULT_MAX_PRODUCT_STATES);
     let contiguous = |name: &str| argument_error(py, format!("{name} must be a contiguous array"));
     let letters = letter_of_state
@@ -56,13 +68,14 @@ pub fn build_product<'py>(
     })?
     .map_err(|e| model_error(py, e))?;
     // The core's arrays become numpy arrays without a copy (ids fit in 32 bits).
-    Ok((
-        PyMdp {
-            inner: Arc::new(product.mdp),
-        },
-        PyArray1::from_vec(py, product.state),
-        PyArray1::from_vec(py, product.q),
-        PyArray1::from_vec(py, product.accepting),
-        PyArray1::from_vec(py, product.rejecting),
-    ))
+    let mdp = PyMdp {
+        inner: Arc::new(product.mdp),
+    };
+    Ok(PyProduct {
+        mdp: Py::new(py, mdp)?,
+        state: PyArray1::from_vec(py, product.state).unbind(),
+        q: PyArray1::from_vec(py, product.q).unbind(),
+        accepting: PyArray1::from_vec(py, product.accepting).unbind(),
+        rejecting: PyArray1::from_vec(py, product.rejecting).unbind(),
+    })
 }
