@@ -137,3 +137,32 @@ def test_blocks_letters_from_the_layout_match_the_cells(name: str, props: list[s
     for level in range(1, w.hierarchy.top + 1):
         assert np.array_equal(got.bits[level], ref.bits[level])
         assert np.array_equal(got.rep_letter[level], ref.rep_letter[level])
+
+
+def test_what_calls_share_never_changes_a_plan_or_its_counts() -> None:
+    """Guards, edges, landmark views and restricted guards are shared between calls."""
+    w = worlds.get("e2")
+    tasks = [
+        "!room_25 U floor_4",
+        "!cell_12_2_7 U floor_6",
+        "F (room_3 & F room_30)",
+        "F floor_2 & F floor_3",
+        "!room_5 U room_4",
+        "F (floor_1 & F cell_5_5_1)",
+    ]
+
+    def run(order: list[str], **kw: object) -> dict[str, tuple[object, ...]]:
+        out = {}
+        for f in order:
+            r = plan(w, f, **kw)  # type: ignore[arg-type]
+            s = r.stats
+            out[f] = (r.cells, s.backups, s.solves, s.memo_hits, sorted(s.levels_used.items()))
+        return out
+
+    first = run(tasks)
+    assert run(tasks[::-1]) == first
+    assert run(tasks, refine="corridor") == run(tasks[::-1], refine="corridor")
+    assert run(tasks) == first
+    # A fresh context (as in a new process) gives the same answers.
+    context_module._contexts.clear()
+    assert run(tasks[::-1]) == first
