@@ -86,6 +86,18 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         return 0
     if args.out is None:
         raise InvalidArgumentError("--out DIR is needed (the run's files go there)")
+    # what a scaling run and a benchmark run take alike
+    shared: dict[str, Any] = {
+        "n_tasks": args.tasks,
+        "seed": args.seed,
+        "objective": args.objective or "steps",
+        "templates": args.templates,
+        "levels": levels,
+        "plan_options": options,
+        "resume": args.resume,
+        "progress": progress,
+        "repeat": args.repeat,
+    }
     if args.scaling:
         from apmdp.bench.scaling import run_scaling, scaling_markdown
 
@@ -93,17 +105,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             args.scaling,
             args.out,
             methods=_methods(args.methods or "apmdp,pmdp"),
-            n_tasks=args.tasks,
-            seed=args.seed,
-            objective=args.objective or "steps",
-            templates=args.templates,
-            levels=levels,
-            plan_options=options,
             timeout_s=args.timeout,
             memory_limit_mb=args.memory_limit,
-            resume=args.resume,
-            progress=progress,
-            repeat=args.repeat,
+            **shared,
         )
         print(scaling_markdown(result))
         return 0
@@ -115,21 +119,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         run = run_benchmark(
             world,
             args.out,
-            n_tasks=args.tasks,
-            seed=args.seed,
             methods=_methods(args.methods) if args.methods else DEFAULT_METHODS,
-            objective=args.objective or "steps",
-            templates=args.templates,
-            levels=levels,
             jobs=args.jobs,
             executor=args.executor,
             address=args.address,
-            plan_options=options,
             world_spec=args.world,
-            resume=args.resume,
-            progress=progress,
             figures=not args.no_figures,
-            repeat=args.repeat,
+            **shared,
         )
     except KeyboardInterrupt:
         print(
