@@ -167,14 +167,12 @@ def _cmd_lang_eval(args: argparse.Namespace) -> int:
         "confusion": [{"gold": g, "predicted": p, "count": n} for g, p, n in result.confusion(10)],
     }
     atomic_write_text(args.errors, json.dumps(errors, indent=1) + "\n")
-    if args.json:
-        print(json.dumps(summary, indent=1))
-    else:
-        print(
-            f"n={result.n} exact={result.exact:.4f} semantic={result.semantic:.4f} "
-            f"semantic_all={result.semantic_all:.4f} parse_rate={result.parse_rate:.4f}"
-        )
-        print(f"{len(errors)} semantic errors written to {args.errors}")
+    text = (
+        f"n={result.n} exact={result.exact:.4f} semantic={result.semantic:.4f} "
+        f"semantic_all={result.semantic_all:.4f} parse_rate={result.parse_rate:.4f}\n"
+        f"{len(errors)} semantic errors written to {args.errors}"
+    )
+    print(json.dumps(summary, indent=1) if args.json else text)
     return 0
 
 
