@@ -19,6 +19,7 @@ most :data:`MAX_WORLDS` worlds are kept, each dropped with its world.
 
 from __future__ import annotations
 
+import gc
 import time
 import weakref
 from collections import OrderedDict
@@ -56,6 +57,9 @@ __all__ = [
 DEFAULT_LOCAL_STATES = 1 << 19
 #: Default bound of the letter-blocks cache: labellings (one per set of propositions).
 DEFAULT_LABELLINGS = 64
+#: ... and the most bytes of labelling arrays its entries may keep alive together (their
+#: guards hold the arrays; at least two entries are kept): 400 MB each at 10^8 cells.
+LABELLING_BYTES = 1 << 28
 #: Worlds whose planning context is kept (least recently planned on dropped first).
 MAX_WORLDS = 8
 #: Guards kept per labelling (the cache is emptied when it would hold more).
@@ -198,6 +202,7 @@ class PlanningContext:
         self.max_local_states = int(max_local_states)
         self.max_labellings = int(max_labellings)
         self._world = weakref.ref(world)
+        self._dropped_bytes = 0
         self._cell_mdp: MDP | None = None
         self._block_mdps: dict[int, MDP] = {}
         self._local: OrderedDict[int, LocalRoom] = OrderedDict()
@@ -337,8 +342,15 @@ class PlanningContext:
             lb = letter_blocks(self.hierarchy, letter_of_cell, n_letters)
         entry = Labelling(weakref.ref(letter_of_cell), lb)
         self._letters[key] = entry
-        while len(self._letters) > self.max_labellings:
+        bound = max(2, min(self.max_labellings, LABELLING_BYTES // max(1, 4 * self.n_cells)))
+        while len(self._letters) > bound:
             self._letters.popitem(last=False)
+            self._dropped_bytes += 4 * self.n_cells
+        if self._dropped_bytes >= LABELLING_BYTES:
+            # Guards refer to each other (derived guards and their source), so the arrays
+            # of dropped labellings are freed by the cycle collector only: run it now.
+            self._dropped_bytes = 0
+            gc.collect()
         return entry
 
     def letter_blocks(self, letter_of_cell: np.ndarray, n_letters: int) -> LetterBlocks | None:
