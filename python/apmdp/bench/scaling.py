@@ -7,7 +7,7 @@ reads the tasks, plans the first task once and times it apart (the first call, w
 planner's one-off builds: the successor table, the block graphs, ...), then runs an
 ordinary benchmark (:func:`apmdp.bench.run.run_benchmark`) with that one method into
 ``DIR/<world>/<method>/``. The process' peak resident set size
-(``getrusage``) is then the planner's peak memory with the world loaded; the memory after
+(``VmHWM``, or ``getrusage`` without ``/proc``) is then the planner's peak memory with the world loaded; the memory after
 building the world is reported beside it. Both planners get the same tasks (same seed).
 A child that passes its time or resident-memory limit is killed; the rows it finished
 are kept.
@@ -54,6 +54,18 @@ PMDP_MAX_CELLS = 30_000_000
 
 
 def _rss_mb() -> float:
+    """This process' peak resident memory in MB.
+
+    ``VmHWM`` where there is a ``/proc`` (Linux): ``getrusage``'s ``ru_maxrss`` also counts
+    the memory of the parent forked before this process' ``exec``.
+    """
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024 / 1e6
+    except (OSError, ValueError, IndexError):
+        pass
     scale = 1.0 if sys.platform == "darwin" else 1024.0
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * scale / 1e6
 
