@@ -6,11 +6,11 @@ apmdp.bench.scaling --child ...``) that builds the world, records its resident m
 reads the tasks, plans the first task once and times it apart (the first call, with the
 planner's one-off builds: the successor table, the block graphs, ...), then runs an
 ordinary benchmark (:func:`apmdp.bench.run.run_benchmark`) with that one method into
-``DIR/<world>/<method>/``. The process' peak resident set size
-(``VmHWM``, or ``getrusage`` without ``/proc``) is then the planner's peak memory with the world loaded; the memory after
-building the world is reported beside it. Both planners get the same tasks (same seed).
-A child that passes its time or resident-memory limit is killed; the rows it finished
-are kept.
+``DIR/<world>/<method>/``. The process' peak resident set size (``VmHWM``, or
+``getrusage`` without ``/proc``) is then the planner's peak memory with the world loaded;
+the memory after building the world is reported beside it. Both planners get the same
+tasks (same seed). A child that passes its time or resident-memory limit is killed; the
+rows it finished are kept.
 
 :data:`SIZES` are the documented world sizes, 10^5 to 10^8 cells. On worlds of more than
 :data:`~apmdp.bench.tasks.EXACT_SEARCH_CELLS` cells the tasks are drawn with the
