@@ -20,7 +20,6 @@ from itertools import pairwise
 
 import numpy as np
 
-from apmdp.env.labels import LetterLayout
 from apmdp.env.world import World
 from apmdp.mdp import MDP
 from apmdp.plan.context import PlanningContext, context_of
@@ -36,9 +35,6 @@ from apmdp.plan.subproblem import Segment
 from apmdp.plan.task import Task
 
 __all__ = ["ApmdpPlan", "plan_apmdp"]
-
-#: Most propositions ``World.letter_layout`` takes (one 64-bit code per room).
-MAX_LAYOUT_PROPS = 64
 
 
 @dataclass(frozen=True)
@@ -150,18 +146,16 @@ def plan_apmdp(
             refinement=refinement(refine),
         )
     built_before = ctx.build_seconds
-    letter = task.letter_of_cell
+    # The task's labelling as the world's over its propositions: the blocks' letters come
+    # from the world's letter layout, and no world-sized array is read or kept unless a
+    # level-0 solve over the whole world asks for a mask.
+    letter = ctx.cell_letters(task.propositions)
     memo: dict[tuple[int, int, int], Segment | None] = {}
     highest = ctx.hierarchy.highest
 
-    def layout() -> LetterLayout | None:
-        # The labelling per room (no pass over the cells), for the blocks' letters.
-        props = task.propositions
-        return world.letter_layout(props) if 0 < len(props) <= MAX_LAYOUT_PROPS else None
-
     # The edges' guards and levels are functions of the table and the labelling: shared
     # by every call on them (the syntactic rule reads the guards' formulas: per call).
-    edges = ctx.edges(letter, task.delta, layout)
+    edges = ctx.edges(letter, task.delta)
     edge_sets = edges.sets
     edge_level: dict[tuple[int, int], int] = (
         {} if rule is LevelRule.SYNTACTIC else edges.levels.setdefault((rule, landmarks), {})
@@ -171,10 +165,7 @@ def plan_apmdp(
         got = edge_sets.get((q, q2))
         if got is None:
             row = task.delta[q]  # the letters of edge_guards(task.delta, q, q2)
-            got = edge_sets[(q, q2)] = (
-                ctx.guard(row == q2, letter, layout),
-                ctx.guard(row == q, letter, layout),
-            )
+            got = edge_sets[(q, q2)] = (ctx.guard(row == q2, letter), ctx.guard(row == q, letter))
         return got
 
     def level_of(q: int, q2: int, goal: Guard, stay: Guard) -> int:

@@ -8,8 +8,10 @@ planning call on the world:
 - the MDP of every level's block graph ("to block b" actions),
 - rooms as small local models (:class:`LocalRoom`), kept in an LRU bounded by their
   local states summed,
-- the blocks' letters of each cell labelling (:class:`~apmdp.plan.guards.LetterBlocks`),
-  kept in an LRU bounded by the number of labellings,
+- the blocks' letters of each cell labelling (:class:`~apmdp.plan.guards.LetterBlocks`)
+  and its guards, kept in an LRU bounded by the number of labellings (and by the bytes of
+  the labelling arrays kept, which only small worlds keep: a labelling is read through
+  :class:`~apmdp.plan.letters.CellLetters`),
 - the block masks of "reach block b2, stay in block b" one level down.
 
 Nothing here is proportional to the world per cached room: a room's local model indexes
@@ -23,7 +25,7 @@ import gc
 import time
 import weakref
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -41,6 +43,7 @@ from apmdp.plan.guards import (
     letter_blocks,
     letter_blocks_of_layout,
 )
+from apmdp.plan.letters import CellLetters, layout_of
 from apmdp.plan.solver import Hop
 
 __all__ = [
@@ -57,8 +60,9 @@ __all__ = [
 DEFAULT_LOCAL_STATES = 1 << 19
 #: Default bound of the letter-blocks cache: labellings (one per set of propositions).
 DEFAULT_LABELLINGS = 64
-#: ... and the most bytes of labelling arrays its entries may keep alive together (their
-#: guards hold the arrays; at least two entries are kept): 400 MB each at 10^8 cells.
+#: ... and the most bytes of labelling arrays its entries may keep alive together (at least
+#: two entries are kept). Only worlds of at most :data:`~apmdp.plan.letters.KEPT_CELLS`
+#: cells keep them (4 MB each at most); larger worlds' labellings hold no array.
 LABELLING_BYTES = 1 << 28
 #: Worlds whose planning context is kept (least recently planned on dropped first).
 MAX_WORLDS = 8
@@ -142,16 +146,21 @@ class Labelling:
     """What the context keeps per cell labelling: its blocks' letters and its guards.
 
     Attributes:
-        ref: the labelling array (weakly: the entry is valid while it is alive).
+        ref: an explicit labelling array (weakly: the entry is valid while it is alive),
+            or ``None`` for the world's labelling over a set of propositions.
+        cells: the labelling's letters per cell (what its guards read).
         lb: the blocks' letters.
         weights: int64 [n_letters], ``2**letter`` (a letter mask's bit set is one dot).
         guards: the guards over this labelling by bit set (at most :data:`MAX_GUARDS`).
     """
 
-    __slots__ = ("guards", "lb", "ref", "tables", "weights")
+    __slots__ = ("cells", "guards", "lb", "ref", "tables", "weights")
 
-    def __init__(self, ref: weakref.ref[np.ndarray], lb: LetterBlocks) -> None:
+    def __init__(
+        self, ref: weakref.ref[np.ndarray] | None, cells: CellLetters, lb: LetterBlocks
+    ) -> None:
         self.ref = ref
+        self.cells = cells
         self.lb = lb
         self.weights = np.left_shift(np.int64(1), np.arange(lb.n_letters, dtype=np.int64))
         self.guards: dict[int, LetterGuard] = {}
@@ -209,7 +218,7 @@ class PlanningContext:
         self._local_states = 0
         self._children: dict[tuple[int, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
         self._children = {}
-        self._letters: OrderedDict[int, Labelling] = OrderedDict()
+        self._letters: OrderedDict[Hashable, Labelling] = OrderedDict()
         self.build_seconds = 0.0
 
     # ------------------------------------------------------------------ shared models
@@ -317,35 +326,63 @@ class PlanningContext:
             got = self._children[key] = (goal, stay, avoid)
         return got
 
+    def cell_letters(self, props: tuple[str, ...]) -> CellLetters:
+        """The world's labelling by the letters over ``props`` (sorted, distinct).
+
+        The one kept with the labelling's entry when there is one: on large worlds it
+        reads a few cells' letters from the world's letter layout and keeps no array.
+        """
+        hit = self._letters.get(("props", props))
+        if hit is not None:
+            return hit.cells
+        return CellLetters.of_world(self._alive(), props)
+
     def _labelling(
         self,
-        letter_of_cell: np.ndarray,
+        labelling: np.ndarray | CellLetters,
         n_letters: int,
         layout: Callable[[], LetterLayout | None] | None = None,
     ) -> Labelling | None:
         """The cache entry of one cell labelling (LRU; ``None`` past the bit-set size).
 
-        ``layout``, when given, returns the labelling's letter layout (or ``None``): the
-        blocks' letters are then read from it, without a pass over the cells.
+        ``labelling`` is an explicit array (kept weakly) or a :class:`CellLetters` (from
+        :meth:`cell_letters`). The blocks' letters are read from the labelling's letter
+        layout (``layout``, when given, returns it; a world's labelling over a set of
+        propositions has its own), without a pass over the cells.
         """
         if n_letters > MAX_BIT_LETTERS:
             return None
-        key = id(letter_of_cell)
+        key: Hashable = (
+            ("array", id(labelling)) if isinstance(labelling, np.ndarray) else labelling.key
+        )
         hit = self._letters.get(key)
-        if hit is not None and hit.ref() is letter_of_cell:
+        if hit is not None and (hit.ref is None or hit.ref() is labelling):
             self._letters.move_to_end(key)
             return hit
-        lay = None if layout is None else layout()
+        ref: weakref.ref[np.ndarray] | None = None
+        if isinstance(labelling, np.ndarray):
+            ref, cells = weakref.ref(labelling), CellLetters.of_array(labelling)
+        else:
+            cells = labelling
+        if layout is not None:
+            lay = layout()
+        elif cells.props is not None:
+            lay = layout_of(self._alive(), cells.props)
+        else:
+            lay = None
         if lay is not None and len(lay.letters) == n_letters:
             lb = letter_blocks_of_layout(self.hierarchy, lay)
         else:
-            lb = letter_blocks(self.hierarchy, letter_of_cell, n_letters)
-        entry = Labelling(weakref.ref(letter_of_cell), lb)
+            lb = letter_blocks(self.hierarchy, cells.full(), n_letters)
+        entry = Labelling(ref, cells, lb)
         self._letters[key] = entry
-        bound = max(2, min(self.max_labellings, LABELLING_BYTES // max(1, 4 * self.n_cells)))
+        kept = cells.kept_bytes
+        bound = self.max_labellings
+        if kept:
+            bound = max(2, min(bound, LABELLING_BYTES // kept))
         while len(self._letters) > bound:
-            self._letters.popitem(last=False)
-            self._dropped_bytes += 4 * self.n_cells
+            _, old = self._letters.popitem(last=False)
+            self._dropped_bytes += old.cells.kept_bytes
         if self._dropped_bytes >= LABELLING_BYTES:
             # Guards refer to each other (derived guards and their source), so the arrays
             # of dropped labellings are freed by the cycle collector only: run it now.
@@ -353,21 +390,21 @@ class PlanningContext:
             gc.collect()
         return entry
 
-    def letter_blocks(self, letter_of_cell: np.ndarray, n_letters: int) -> LetterBlocks | None:
-        """The letters of every block for one cell labelling (LRU per labelling array).
+    def letter_blocks(
+        self, labelling: np.ndarray | CellLetters, n_letters: int
+    ) -> LetterBlocks | None:
+        """The letters of every block for one cell labelling (LRU per labelling).
 
-        One pass over the cells per labelling; a world's labelling for a set of
-        propositions is one cached array (``world.letters``), so tasks over the same
-        propositions share it (the cache holds the array weakly). ``None`` for alphabets
-        over :data:`~apmdp.plan.guards.MAX_BIT_LETTERS` letters.
+        ``labelling``: an explicit array (held weakly) or :meth:`cell_letters`. ``None``
+        for alphabets over :data:`~apmdp.plan.guards.MAX_BIT_LETTERS` letters.
         """
-        entry = self._labelling(letter_of_cell, n_letters)
+        entry = self._labelling(labelling, n_letters)
         return None if entry is None else entry.lb
 
     def guard(
         self,
         letters: np.ndarray,
-        letter_of_cell: np.ndarray,
+        labelling: np.ndarray | CellLetters,
         layout: Callable[[], LetterLayout | None] | None = None,
     ) -> Guard:
         """The cells whose letter is in ``letters`` (bool per letter), answered per block.
@@ -376,24 +413,25 @@ class PlanningContext:
         kept with the labelling: what it derives (the levels that determine it, its
         blocks) is a function of the letters and the world only, so every planning call
         over the labelling shares it. A :class:`~apmdp.plan.guards.MaskGuard` for
-        alphabets too large for bit sets. ``layout``: as for the blocks' letters (see
-        :meth:`letter_blocks`).
+        alphabets too large for bit sets. ``labelling`` and ``layout``: as for the
+        blocks' letters (see :meth:`letter_blocks` and :meth:`_labelling`).
         """
-        entry = self._labelling(letter_of_cell, int(letters.shape[0]), layout)
+        entry = self._labelling(labelling, int(letters.shape[0]), layout)
         if entry is None:
-            return MaskGuard(self.hierarchy, letters[letter_of_cell])
+            full = labelling if isinstance(labelling, np.ndarray) else labelling.full()
+            return MaskGuard(self.hierarchy, letters[full])
         bits = int(letters @ entry.weights)
         got = entry.guards.get(bits)
         if got is None:
             if len(entry.guards) >= MAX_GUARDS:
                 entry.guards.clear()
-            got = LetterGuard(self.hierarchy, letters, letter_of_cell, entry.lb, bits=bits)
+            got = LetterGuard(self.hierarchy, letters, entry.cells, entry.lb, bits=bits)
             entry.guards[bits] = got
         return got
 
     def edges(
         self,
-        letter_of_cell: np.ndarray,
+        labelling: np.ndarray | CellLetters,
         delta: np.ndarray,
         layout: Callable[[], LetterLayout | None] | None = None,
     ) -> EdgeCache:
@@ -402,7 +440,7 @@ class PlanningContext:
         Kept with the labelling, at most :data:`MAX_TABLES` tables each; a fresh one for
         alphabets too large for bit sets.
         """
-        entry = self._labelling(letter_of_cell, int(delta.shape[1]), layout)
+        entry = self._labelling(labelling, int(delta.shape[1]), layout)
         if entry is None:
             return EdgeCache()
         key = (delta.shape, np.ascontiguousarray(delta).tobytes())

@@ -7,7 +7,9 @@ touches, and (for a level-0 solve only) its mask over every cell. There are two 
 - :class:`LetterGuard`: the cells whose letter is in a set of letters (an automaton
   guard), optionally restricted to some blocks of one level. Its questions are answered
   from which letters occur in which blocks (:class:`LetterBlocks`), without a pass over
-  the cells; only its :attr:`~LetterGuard.mask` looks at every cell, built on first use.
+  the cells, and its membership at a few cells from the labelling's
+  :class:`~apmdp.plan.letters.CellLetters` (no world-sized array on large worlds); only
+  its :attr:`~LetterGuard.mask` looks at every cell, built on first use.
 - :class:`MaskGuard`: an explicit bool mask over the cells (a hand-off restricted to the
   cells from which a path can be completed; the alphabet too large for bit sets).
 
@@ -24,6 +26,7 @@ import numpy as np
 
 from apmdp.env.hierarchy import Hierarchy
 from apmdp.env.labels import LetterLayout
+from apmdp.plan.letters import CellLetters
 
 __all__ = [
     "KEPT_MASK_CELLS",
@@ -247,7 +250,8 @@ class LetterGuard:
     Args:
         h: the world's hierarchy.
         letters: bool [n_letters], the letters of the set.
-        letter_of_cell: int [n_cells], the letter of every cell.
+        cells: the labelling (the letter of each cell; it holds no world-sized array on
+            large worlds, so a guard kept in a cache keeps none alive).
         lb: the blocks' letters of that labelling.
         within: ``(level, block mask)``: only the cells of those blocks of ``level``.
         bits: ``letters`` as a bit set (computed when not given).
@@ -263,10 +267,10 @@ class LetterGuard:
         "_mixed",
         "_source",
         "bits",
+        "cells",
         "derived",
         "h",
         "lb",
-        "letter_of_cell",
         "letters",
         "within",
     )
@@ -275,7 +279,7 @@ class LetterGuard:
         self,
         h: Hierarchy,
         letters: np.ndarray,
-        letter_of_cell: np.ndarray,
+        cells: CellLetters,
         lb: LetterBlocks,
         *,
         within: tuple[int, np.ndarray] | None = None,
@@ -283,7 +287,7 @@ class LetterGuard:
     ) -> None:
         self.h = h
         self.letters = letters
-        self.letter_of_cell = letter_of_cell
+        self.cells = cells
         self.lb = lb
         self.within = within
         if bits is None:
@@ -319,7 +323,7 @@ class LetterGuard:
         mask over the blocks of ``level - 1``.
         """
         assert self.within is None
-        g = LetterGuard(self.h, letters, self.letter_of_cell, self.lb, within=(level, blocks))
+        g = LetterGuard(self.h, letters, self.cells, self.lb, within=(level, blocks))
         g._source = self
         if below is not None:
             g._inside_at[level - 1] = below
@@ -376,7 +380,7 @@ class LetterGuard:
         """
         if self._mask is not None:
             return self._mask
-        m = self.letters[self.letter_of_cell]
+        m = self.letters[self.cells.full()]
         if self.within is not None:
             m &= self.within[1][self.h.block_of_cell(self.within[0])]
         if m.shape[0] <= KEPT_MASK_CELLS:
@@ -385,7 +389,7 @@ class LetterGuard:
 
     def has(self, cell: int) -> bool:
         """Whether ``cell`` is in the set."""
-        if not self.letters[self.letter_of_cell[cell]]:
+        if not self.letters[self.cells.of(cell)]:
             return False
         if self.within is None:
             return True
@@ -393,7 +397,7 @@ class LetterGuard:
 
     def at(self, cells: np.ndarray) -> np.ndarray:
         """Membership of each of ``cells``."""
-        got = self.letters[self.letter_of_cell[cells]]
+        got = self.letters[self.cells.at(cells)]
         if self.within is not None:
             got &= self.within[1][self.h.block_of_cell(self.within[0])[cells]]
         return got

@@ -4,15 +4,18 @@
 :class:`~apmdp.ltl.Formula` or a :class:`~apmdp.ltl.PlanningAutomaton` into a frozen
 :class:`Task`. The automaton's alphabet is the world's: the distinct label sets of its
 cells projected onto the task's propositions (``world.letters``). Everything the planners
-need is flattened into the Task: the transition table over letter ids, the letter of every
-cell, and the initial, accepting and rejecting states. :func:`apmdp.plan` takes a Task (and
+need is flattened into the Task: the transition table over letter ids and the initial,
+accepting and rejecting states. The letter of every cell (:attr:`Task.letter_of_cell`, a
+world-sized array: 400 MB at 10^8 cells) is built only when asked (P-MDP, a level-0 solve
+over the whole world); the letters of a few cells (:meth:`Task.letters_at`) come from the
+world's letter layout without it. :func:`apmdp.plan` takes a Task (and
 makes one from text, a Formula or an automaton), so a task planned many times (the drone's
 re-plans, a benchmark's repeats) is parsed and translated once.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -30,6 +33,7 @@ from apmdp.ltl import (
 )
 from apmdp.ltl.automaton import check_max_states
 from apmdp.ltl.budget import Deadline, running
+from apmdp.plan.letters import KEPT_CELLS, layout_of
 
 __all__ = ["Task", "TaskSpec", "build_task", "check_world", "prepare_task"]
 
@@ -49,7 +53,6 @@ class Task:
         propositions: the task's propositions, sorted.
         letters: the world's letters over ``propositions`` (``delta``'s columns).
         delta: int32[n_states, n_letters], ``q' = delta[q, letter]`` (read-only).
-        letter_of_cell: int32[n_cells], the letter id of every free cell (read-only).
         q0: the automaton's initial state (before reading any cell).
         accepting: the accepting (absorbing) state.
         rejecting: the rejecting (absorbing) state, or ``None``.
@@ -61,10 +64,44 @@ class Task:
     propositions: tuple[str, ...]
     letters: tuple[frozenset[str], ...]
     delta: _Array
-    letter_of_cell: _Array
     q0: int
     accepting: int
     rejecting: int | None
+    #: The labelling array, kept once built on worlds of at most ``KEPT_CELLS`` cells.
+    _letter_of_cell: _Array | None = field(default=None, init=False, repr=False, compare=False)
+
+    @property
+    def letter_of_cell(self) -> _Array:
+        """int32[n_cells], the letter id of every free cell (read-only; world-sized).
+
+        Built on first use from the world's labelling cache (``world.letters``) and kept
+        with the task only on worlds of at most :data:`~apmdp.plan.letters.KEPT_CELLS`
+        cells; AP-MDP reads a few cells' letters (:meth:`letters_at`) instead.
+        """
+        got = self._letter_of_cell
+        if got is not None:
+            return got
+        got = np.ascontiguousarray(self.world.letters(self.propositions)[1], dtype=np.int32)
+        if got.shape[0] <= KEPT_CELLS:
+            object.__setattr__(self, "_letter_of_cell", got)
+        return got
+
+    def letters_at(self, cells: npt.ArrayLike) -> _Array:
+        """int32 letter ids of some free cells (shaped like ``cells``), no world-sized array.
+
+        Args:
+            cells: free-cell indices.
+
+        Returns:
+            ``letter_of_cell[cells]``, read from the world's letter layout on large worlds.
+        """
+        idx = np.asarray(cells, dtype=np.int64)
+        if self._letter_of_cell is not None or self.world.n_cells <= KEPT_CELLS:
+            return self.letter_of_cell[idx]
+        layout = layout_of(self.world, self.propositions)
+        if layout is None:
+            return self.letter_of_cell[idx]
+        return layout.letter_of(idx, self.world.room_index)
 
     @property
     def text(self) -> str:
@@ -98,7 +135,7 @@ class Task:
         Returns:
             The next state.
         """
-        return int(self.delta[self.q0 if q is None else q, self.letter_of_cell[cell]])
+        return int(self.delta[self.q0 if q is None else q, self.letters_at(cell)])
 
     def run(self, cells: list[int], q: int | None = None) -> int:
         """The state after reading the letters of ``cells`` (free-cell indices) from ``q``.
@@ -111,8 +148,8 @@ class Task:
             The state after the last (``q`` itself for no cells).
         """
         state = self.q0 if q is None else q
-        for c in cells:
-            state = int(self.delta[state, self.letter_of_cell[c]])
+        for letter in self.letters_at(np.asarray(cells, dtype=np.int64)).tolist():
+            state = int(self.delta[state, letter])
         return state
 
     def check_state(self, state: object, what: str = "start_state") -> int:
@@ -232,6 +269,17 @@ def build_task(
 prepare_task = build_task
 
 
+def _letters(world: World, props: list[str]) -> list[frozenset[str]]:
+    """The world's letters over ``props``, numbered as ``world.letters`` numbers them.
+
+    Read from the world's letter layout where it has one: no world-sized array.
+    """
+    layout = layout_of(world, tuple(props))
+    if layout is None:
+        return world.letters(props)[0]
+    return list(layout.letters)
+
+
 def _build(world: World, task: object, max_states: int, deadline: Deadline | None) -> Task:
     if isinstance(task, str):
         task = parse(task)
@@ -239,7 +287,7 @@ def _build(world: World, task: object, max_states: int, deadline: Deadline | Non
     if isinstance(task, Formula):
         formula = task
         props = sorted(formula.propositions)
-        letters, letter_of_cell = world.letters(props)  # UnknownPropositionError first
+        letters = _letters(world, props)  # UnknownPropositionError first
         remaining = None if deadline is None else max(0.0, deadline.remaining())
         automaton = to_automaton(formula, letters, max_states=max_states, time_limit=remaining)
         delta = np.asarray(automaton.delta)
@@ -247,7 +295,7 @@ def _build(world: World, task: object, max_states: int, deadline: Deadline | Non
         automaton = task
         formula = automaton.formula
         props = sorted(automaton.propositions)
-        letters, letter_of_cell = world.letters(props)  # UnknownPropositionError first
+        letters = _letters(world, props)  # UnknownPropositionError first
         columns = [automaton.letter_id(letter) for letter in letters]
         delta = np.asarray(automaton.delta)[:, columns]
     else:
@@ -264,7 +312,6 @@ def _build(world: World, task: object, max_states: int, deadline: Deadline | Non
         propositions=tuple(props),
         letters=tuple(letters),
         delta=delta,
-        letter_of_cell=np.ascontiguousarray(letter_of_cell, dtype=np.int32),
         q0=int(automaton.initial),
         accepting=int(automaton.accepting),
         rejecting=None if automaton.rejecting is None else int(automaton.rejecting),
