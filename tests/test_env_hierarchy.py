@@ -87,3 +87,19 @@ def test_bad_level_is_refused() -> None:
     for bad in (0, 3, -1):
         with pytest.raises(WorldError, match="no block graph"):
             h.graph(bad)
+
+
+@pytest.mark.parametrize("chunk", [7, 1 << 20])
+def test_representatives_are_the_lowest_cells_chunk_by_chunk(monkeypatch, chunk: int) -> None:
+    from apmdp.env import hierarchy as module
+
+    monkeypatch.setattr(module, "MOVE_CHUNK", chunk)
+    for name in ("e1", "e2"):
+        w = worlds.get(name)
+        h = w.hierarchy
+        for level in range(1, h.top + 1):
+            g = h.graph(level)
+            boc = np.asarray(g.block_of_cell)
+            lowest = [int(np.flatnonzero(boc == b)[0]) for b in range(g.n_blocks)]
+            assert g._lowest_cells().tolist() == lowest
+            assert g.representative.tolist() == lowest

@@ -163,15 +163,37 @@ class BlockGraph:
 
     @property
     def representative(self) -> np.ndarray:
-        """int64 [n_blocks] (read-only): one cell of each block, its lowest index."""
+        """int64 [n_blocks] (read-only): one cell of each block, its lowest index.
+
+        From the level below when there is one (a block's lowest cell is the lowest of
+        its sub-blocks': O(blocks)); else in chunks of cells, with no world-sized
+        temporary.
+        """
         if self._rep is None:
-            n = self.block_of_cell.shape[0]
-            rep = np.empty(self.n_blocks, dtype=np.int64)
-            # Written from the highest cell down: the lowest index of each block stays.
-            rep[self.block_of_cell[::-1]] = np.arange(n - 1, -1, -1, dtype=_index_dtype(n))
+            below = self.below
+            if below is not None and below.parent is not None:
+                rep = np.full(self.n_blocks, np.iinfo(np.int64).max, dtype=np.int64)
+                np.minimum.at(rep, below.parent, below.representative)
+            else:
+                rep = self._lowest_cells()
             rep.setflags(write=False)
             self._rep = rep
         return self._rep
+
+    def _lowest_cells(self) -> np.ndarray:
+        """int64 [n_blocks]: the lowest cell of each block, chunk by chunk of cells."""
+        boc = self.block_of_cell
+        n = boc.shape[0]
+        rep = np.full(self.n_blocks, -1, dtype=np.int64)
+        seen = np.full(self.n_blocks, -1, dtype=np.int64)
+        for lo in range(0, n, MOVE_CHUNK):
+            hi = min(lo + MOVE_CHUNK, n)
+            seen.fill(-1)
+            # Written from the chunk's highest cell down: its lowest cell of each block stays.
+            seen[boc[lo:hi][::-1]] = np.arange(hi - 1, lo - 1, -1, dtype=_index_dtype(n))
+            new = (rep < 0) & (seen >= 0)
+            rep[new] = seen[new]
+        return rep
 
     def _adjacency(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(edges, table, degree)``, built once from the successor table."""
