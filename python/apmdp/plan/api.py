@@ -18,7 +18,7 @@ from apmdp.mdp import MDP
 from apmdp.plan.apmdp import ApmdpPlan, plan_apmdp
 from apmdp.plan.check import CheckReport, check, replay
 from apmdp.plan.options import MAX_SLIP, LevelRule, Method, Objective, PlanOptions, Refine
-from apmdp.plan.pmdp import plan_pmdp
+from apmdp.plan.pmdp import ProductPlan, plan_pmdp
 from apmdp.plan.result import PlanResult, PlanStats, PlanStatus
 from apmdp.plan.solver import Solver, SolverSettings
 from apmdp.plan.task import Task, TaskSpec, build_task, check_world
@@ -242,7 +242,7 @@ def _plan(
             stats.add_time("build", time.perf_counter() - t0)
         return built[0]
 
-    found: Any = None
+    found: ApmdpPlan | ProductPlan | None = None
     policy = None
     expected: float | None = None
     if options.method is Method.PMDP:

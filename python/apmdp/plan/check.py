@@ -114,7 +114,7 @@ def _replayed(world: World, cells: list[Any], actions: list[Any]) -> npt.NDArray
     return here if np.array_equal(nxt, at[1:]) else None
 
 
-def replay(world: Any, plan: Any) -> str:
+def replay(world: World, plan: object) -> str:
     """Replay a plan's moves with ``world.step``; the reason it fails, or ``""``.
 
     Args:
@@ -148,7 +148,7 @@ def replay(world: Any, plan: Any) -> str:
     return ""
 
 
-def check(world: Any, plan: Any, formula: Formula | str) -> CheckReport:
+def check(world: World, plan: object, formula: Formula | str) -> CheckReport:
     """Check a plan independently of the planner that made it.
 
     Args:
