@@ -1,6 +1,7 @@
 """End-to-end planner benchmarks on E2 (ratios measured in one run).
 
-1. P-MDP end to end (parse, automaton, product, solve, plan, check) against Storm solving
+1. Both planners end to end (parse, automaton, solve, plan, check; the first call per task
+   and the best of ``--repeat``) against Storm solving
    the same task: the world's PRISM export plus the planning automaton as a monitor
    module, ``Rmin=? [F "done"]``, timed over parse + build + check. Storm's minimum
    expected steps must equal P-MDP's plan length. Target: >= 10x faster (median).
@@ -105,28 +106,73 @@ def storm_steps(world: Any, formula: Formula, workdir: Path) -> tuple[float, flo
     return value, time.perf_counter() - t0
 
 
+def _timed(fn: Any) -> tuple[float, Any]:
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
 def bench_storm(world: Any, n: int, seed: int, repeat: int) -> dict[str, Any]:
-    """P-MDP end to end against Storm on ``n`` random feasible E2 tasks."""
+    """Both planners end to end against Storm on ``n`` random feasible E2 tasks.
+
+    Per task: the first call of each method (the methods' order alternates between tasks,
+    so neither always meets the translator's subformula memos cold), then the best of
+    ``repeat`` calls, then Storm once. Every call is ``apmdp.plan(world, text)``: parse,
+    automaton over the world's letters, plan and the independent check.
+    """
     rng = np.random.default_rng(seed)
     rows = []
+    methods = ("apmdp", "pmdp")
     with tempfile.TemporaryDirectory() as tmp:
         while len(rows) < n:
             f = random_task(world, rng, ("cell", "room", "floor"))
-            t_ours, res = best_of(repeat, lambda f=f: apmdp.plan(world, f, method="pmdp"))
+            text = str(f)
+            order = methods if len(rows) % 2 == 0 else methods[::-1]
+            first: dict[str, float] = {}
+            results: dict[str, Any] = {}
+            for m in order:
+                first[m], results[m] = _timed(
+                    lambda m=m, text=text: apmdp.plan(world, text, method=m)
+                )
+            res = results["pmdp"]
             if res.status != "solved" or res.length == 0:
                 continue
+            best = {
+                m: best_of(repeat, lambda m=m, text=text: apmdp.plan(world, text, method=m))[0]
+                for m in methods
+            }
             value, t_storm = storm_steps(world, f, Path(tmp))
             if abs(value - res.length) > 1e-6:
                 raise SystemExit(f"Storm says {value} steps for {f}, P-MDP {res.length}")
+            if results["apmdp"].length != res.length:
+                raise SystemExit(
+                    f"AP-MDP {results['apmdp'].length} steps for {f}, P-MDP {res.length}"
+                )
             rows.append(
-                {"task": str(f), "length": res.length, "ours_s": t_ours, "storm_s": t_storm}
+                {
+                    "task": text,
+                    "length": res.length,
+                    "ours_s": best["pmdp"],
+                    "apmdp_s": best["apmdp"],
+                    "first_pmdp_s": first["pmdp"],
+                    "first_apmdp_s": first["apmdp"],
+                    "storm_s": t_storm,
+                }
             )
             print(
-                f"  {f!s:<52} len {res.length:>3}  P-MDP {t_ours * 1e3:7.2f} ms  "
-                f"Storm {t_storm * 1e3:8.1f} ms  x{t_storm / t_ours:6.1f}"
+                f"  {text:<52} len {res.length:>3}  AP-MDP {best['apmdp'] * 1e3:6.2f} ms "
+                f"(first {first['apmdp'] * 1e3:6.2f})  P-MDP {best['pmdp'] * 1e3:6.2f} ms "
+                f"(first {first['pmdp'] * 1e3:6.2f})  Storm {t_storm * 1e3:8.1f} ms"
             )
+    med = {k: statistics.median(r[k] for r in rows) for k in rows[0] if k.endswith("_s")}
     ratios = [r["storm_s"] / r["ours_s"] for r in rows]
-    return {"rows": rows, "median_speedup": statistics.median(ratios), "min_speedup": min(ratios)}
+    return {
+        "rows": rows,
+        "median_seconds": med,
+        "median_speedup": statistics.median(ratios),
+        "min_speedup": min(ratios),
+        "median_speedup_apmdp": statistics.median(r["storm_s"] / r["apmdp_s"] for r in rows),
+    }
 
 
 # ---------------------------------------------------------------- AP-MDP vs P-MDP
@@ -232,9 +278,18 @@ def main(argv: list[str] | None = None) -> int:
         else:
             print(f"P-MDP end to end vs Storm (monitor + Rmin), {args.storm_tasks} E2 tasks:")
             out["storm"] = bench_storm(world, args.storm_tasks, args.seed, args.repeat)
+            st = out["storm"]
+            med = st["median_seconds"]
             print(
-                f"P-MDP vs Storm: median {out['storm']['median_speedup']:.1f}x faster "
-                f"(min {out['storm']['min_speedup']:.1f}x; target >= 10x)"
+                f"P-MDP vs Storm: median {st['median_speedup']:.1f}x faster "
+                f"(min {st['min_speedup']:.1f}x; target >= 10x); AP-MDP vs Storm: median "
+                f"{st['median_speedup_apmdp']:.1f}x faster"
+            )
+            print(
+                "median ms end to end (apmdp.plan on the text, check included): AP-MDP "
+                f"{med['apmdp_s'] * 1e3:.3f} best of {args.repeat}, "
+                f"{med['first_apmdp_s'] * 1e3:.3f} first call; P-MDP {med['ours_s'] * 1e3:.3f} / "
+                f"{med['first_pmdp_s'] * 1e3:.3f}; Storm {med['storm_s'] * 1e3:.1f}"
             )
     if args.tasks > 0:
         print(
