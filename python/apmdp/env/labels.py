@@ -26,7 +26,7 @@ __all__ = ["Labelling", "LetterLayout", "PropositionSet", "letters_from_masks"]
 _LETTER_CACHE = 16
 #: ... and the most bytes of ``letter_of_cell`` arrays they may hold together (at least
 #: two labellings are always kept: a 10^8-cell world's labelling is 400 MB).
-_LETTER_CACHE_BYTES = 1 << 28
+_LETTER_CACHE_BYTES = 1 << 27
 #: Most propositions of the per-room path of :meth:`Labelling.layout` (one 64-bit code).
 _LAYOUT_PROPS = 64
 
