@@ -234,10 +234,11 @@ def test_unreachable_target_is_infinite_and_plan_empty():
 
 def test_sweep_cap_and_time_limit_are_statuses():
     n = 2000
-    # a slippery ring: forward w.p. 0.01, else stay; the values creep up slowly from 0
+    # a slippery ring: forward w.p. 0.01, else back; the values creep up slowly from 0 (a
+    # slip that stayed would be folded into the row and solved in a sweep)
     sp = np.arange(0, n + 1)
     rp = np.arange(0, 2 * n + 1, 2)
-    col = np.stack([(np.arange(n) + 1) % n, np.arange(n)], axis=1).reshape(-1)
+    col = np.stack([(np.arange(n) + 1) % n, (np.arange(n) - 1) % n], axis=1).reshape(-1)
     prob = np.tile([0.01, 0.99], n)
     mdp = apmdp.MDP(sp, rp, col, prob)
     target = np.zeros(n, bool)

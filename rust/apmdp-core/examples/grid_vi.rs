@@ -2,47 +2,17 @@
 
 use std::time::Instant;
 
-use apmdp_core::{solve, Mdp, Method, Objective, Options, Order, Problem};
+use apmdp_core::{solve, Method, Objective, Options, Order, Problem};
+
+#[path = "common/slip_grid.rs"]
+mod slip_grid;
+use slip_grid::slip_grid;
 
 fn main() {
-    let args: Vec<usize> = std::env::args()
-        .skip(1)
-        .map(|a| a.parse().unwrap())
-        .collect();
+    let args = slip_grid::args();
     let (nx, ny, nz) = (args[0], args[1], args[2]);
     let n = nx * ny * nz;
-    let id = |x: usize, y: usize, z: usize| (x + nx * (y + ny * z)) as i64;
-    let (mut sp, mut rp, mut col, mut prob) = (vec![0i64], vec![0i64], vec![], vec![]);
-    for s in 0..n {
-        let (x, y, z) = (s % nx, (s / nx) % ny, s / (nx * ny));
-        let mv = |dx: i64, dy: i64, dz: i64| {
-            let c = |v: usize, d: i64, m: usize| (v as i64 + d).clamp(0, m as i64 - 1) as usize;
-            id(c(x, dx, nx), c(y, dy, ny), c(z, dz, nz))
-        };
-        let (n_, s_, w, e, u, d) = (
-            mv(0, 1, 0),
-            mv(0, -1, 0),
-            mv(-1, 0, 0),
-            mv(1, 0, 0),
-            mv(0, 0, 1),
-            mv(0, 0, -1),
-        );
-        let me = s as i64;
-        for (a, p1, p2) in [
-            (n_, w, e),
-            (s_, w, e),
-            (w, n_, s_),
-            (e, n_, s_),
-            (u, me, me),
-            (d, me, me),
-        ] {
-            col.extend([a, p1, p2]);
-            prob.extend([0.9, 0.05, 0.05]);
-            rp.push(col.len() as i64);
-        }
-        sp.push(rp.len() as i64 - 1);
-    }
-    let mdp = Mdp::from_csr(&sp, &rp, &col, &prob, None).unwrap();
+    let mdp = slip_grid(nx, ny, nz, 0.1);
     let mut target = vec![false; n];
     target[n - 1] = true;
     let p = Problem {

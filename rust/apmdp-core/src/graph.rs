@@ -101,11 +101,11 @@ pub(crate) fn backward(
         poll.tick(1)?;
         let t = order[head] as usize;
         head += 1;
-        for &r in &pred.rows[pred.ptr[t]..pred.ptr[t + 1]] {
-            let s = mdp.row_state(pred, r as usize);
+        for k in pred.ptr[t]..pred.ptr[t + 1] {
+            let s = mdp.pred_state(pred, k);
             if !seen[s] && allowed[s] {
                 seen[s] = true;
-                via[s] = r;
+                via[s] = pred.rows[k];
                 dist[s] = dist[t] + 1;
                 order.push(s as u32);
             }

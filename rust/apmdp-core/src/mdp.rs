@@ -49,6 +49,9 @@ pub(crate) struct Predecessors {
     pub rows: Vec<u32>,
     /// The state of each row (sparse models only; empty for deterministic ones).
     pub row_state: Vec<u32>,
+    /// The state of each row of `rows`, aligned with it (sparse models only: a backward
+    /// search reads them in sequence instead of looking each row up in `row_state`).
+    pub states: Vec<u32>,
 }
 
 /// Entry probabilities as indices into a table of their distinct values.
@@ -94,6 +97,133 @@ impl PackedProbs {
     }
 }
 
+/// A sparse model's rows with their self-loops folded in, for min-cost Gauss-Seidel.
+///
+/// A row `r` of state `s` with cost `c`, self-loop probability `p = sum of p(s|s,r)` and
+/// other entries `p_t` has the Q-value `c + p V(s) + sum_t p_t V(t)`; its fixed point in
+/// `V(s)` is `(c + sum_t p_t V(t)) / (1 - p)`. With every row so folded the Bellman
+/// equation has the same solution (a row is optimal at the fixed point iff its folded
+/// value is), and a Gauss-Seidel sweep no longer waits a sweep for the state's own old
+/// value. A row's probabilities (the self-loop dropped, the others divided by `1 - p`) are
+/// a *pattern* shared by every row with the same probabilities: per row only a 16-bit
+/// pattern id, per entry only the successor.
+#[derive(Debug)]
+pub(crate) struct Folded {
+    /// Entry range of each row in `col` (length `n_rows + 1`).
+    pub rp: Vec<u32>,
+    /// Successors other than the row's own state.
+    pub col: Vec<u32>,
+    /// Pattern of each row.
+    pub pat: Vec<u16>,
+    /// The patterns.
+    pub pats: Vec<Pattern>,
+    /// Per pattern, contiguous: the other entries' probabilities divided by `1 - p`.
+    pub probs: Vec<f64>,
+}
+
+/// The probabilities of folded rows (see [`Folded`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Pattern {
+    /// Its first probability in [`Folded::probs`].
+    pub off: u32,
+    /// Its number of entries (the self-loop dropped).
+    pub len: u32,
+    /// `1 / (1 - p)` (`+inf` for a row that only loops).
+    pub scale: f64,
+    /// The self-loop probability `p`.
+    pub self_p: f64,
+}
+
+/// Most patterns a [`Folded`] model holds (ids are 16-bit).
+const MAX_PATTERNS: usize = 1 << 16;
+
+impl Folded {
+    /// `Ok(None)` when the model is too large for 32-bit entry ids, has more than
+    /// [`MAX_PATTERNS`] patterns, or has a row whose self-loop leaves no probability to
+    /// fold with (`1 - p <= 0` with other entries: rounding in an almost pure self-loop).
+    fn new(
+        state_ptr: &[usize],
+        row_ptr: &[usize],
+        col: &[u32],
+        prob: &[f64],
+        poll: &Poller<'_>,
+    ) -> Result<Option<Self>, Interrupted> {
+        let n_rows = row_ptr.len() - 1;
+        if col.len() >= u32::MAX as usize {
+            return Ok(None);
+        }
+        let mut index: rustc_hash::FxHashMap<Box<[u64]>, u16> = Default::default();
+        let (mut pats, mut probs) = (Vec::new(), Vec::new());
+        let mut rp = Vec::with_capacity(n_rows + 1);
+        let mut out_col = Vec::with_capacity(col.len());
+        let mut pat = Vec::with_capacity(n_rows);
+        rp.push(0u32);
+        // The key of a row: its self-loop probability, then the other probabilities.
+        let mut key: Vec<u64> = Vec::new();
+        let mut recent: [(usize, u16); 4] = [(usize::MAX, 0); 4];
+        let mut keys: Vec<Box<[u64]>> = Vec::new();
+        for s in 0..state_ptr.len() - 1 {
+            poll.tick(state_ptr[s + 1] - state_ptr[s])?;
+            for r in state_ptr[s]..state_ptr[s + 1] {
+                let mut p_self = 0.0;
+                key.clear();
+                key.push(0);
+                for e in row_ptr[r]..row_ptr[r + 1] {
+                    if col[e] as usize == s {
+                        p_self += prob[e];
+                    } else {
+                        out_col.push(col[e]);
+                        key.push(prob[e].to_bits());
+                    }
+                }
+                key[0] = p_self.to_bits();
+                rp.push(out_col.len() as u32);
+                let hit = recent
+                    .iter()
+                    .find(|(k, _)| *k != usize::MAX && *keys[*k] == *key)
+                    .map(|&(_, i)| i);
+                let id = match hit.or_else(|| index.get(&key[..]).copied()) {
+                    Some(i) => i,
+                    None => {
+                        let rest = 1.0 - p_self;
+                        let dead = key.len() == 1;
+                        if !(rest > 0.0 || dead) || pats.len() >= MAX_PATTERNS {
+                            return Ok(None);
+                        }
+                        let i = pats.len() as u16;
+                        pats.push(Pattern {
+                            off: probs.len() as u32,
+                            len: (key.len() - 1) as u32,
+                            scale: if rest > 0.0 {
+                                1.0 / rest
+                            } else {
+                                f64::INFINITY
+                            },
+                            self_p: p_self,
+                        });
+                        probs.extend(key[1..].iter().map(|&b| f64::from_bits(b) / rest));
+                        index.insert(key.clone().into_boxed_slice(), i);
+                        keys.push(key.clone().into_boxed_slice());
+                        i
+                    }
+                };
+                if hit.is_none() {
+                    recent.rotate_right(1);
+                    recent[0] = (id as usize, id);
+                }
+                pat.push(id);
+            }
+        }
+        Ok(Some(Folded {
+            rp,
+            col: out_col,
+            pat,
+            pats,
+            probs,
+        }))
+    }
+}
+
 /// A finite MDP with per-row costs, validated on construction.
 ///
 /// ```
@@ -111,6 +241,7 @@ pub struct Mdp {
     cost: Option<Vec<f64>>,
     preds: OnceLock<Predecessors>,
     packed: OnceLock<Option<PackedProbs>>,
+    folded: OnceLock<Option<Folded>>,
 }
 
 fn to_ptr(
@@ -318,6 +449,7 @@ impl Mdp {
             cost,
             preds: OnceLock::new(),
             packed: OnceLock::new(),
+            folded: OnceLock::new(),
         })
     }
 
@@ -390,6 +522,7 @@ impl Mdp {
             cost,
             preds: OnceLock::new(),
             packed: OnceLock::new(),
+            folded: OnceLock::new(),
         })
     }
 
@@ -401,6 +534,7 @@ impl Mdp {
             cost,
             preds: OnceLock::new(),
             packed: OnceLock::new(),
+            folded: OnceLock::new(),
         }
     }
 
@@ -501,6 +635,24 @@ impl Mdp {
         Ok(self.packed.get_or_init(|| built).as_ref())
     }
 
+    /// The rows with their self-loops folded in ([`Folded`]), built once on first use;
+    /// `None` for deterministic models and for those [`Folded`] cannot hold.
+    pub(crate) fn folded(&self, poll: &Poller<'_>) -> Result<Option<&Folded>, Interrupted> {
+        if let Some(f) = self.folded.get() {
+            return Ok(f.as_ref());
+        }
+        let built = match &self.trans {
+            Transitions::Sparse {
+                state_ptr,
+                row_ptr,
+                col,
+                prob,
+            } => Folded::new(state_ptr, row_ptr, col, prob, poll)?,
+            Transitions::Deterministic { .. } => None,
+        };
+        Ok(self.folded.get_or_init(|| built).as_ref())
+    }
+
     /// The predecessor lists, built on first use (polling the stop flag).
     pub(crate) fn predecessors(&self, poll: &Poller<'_>) -> Result<&Predecessors, Interrupted> {
         if let Some(p) = self.preds.get() {
@@ -517,6 +669,15 @@ impl Mdp {
         match &self.trans {
             Transitions::Deterministic { n_actions, .. } => row / n_actions,
             Transitions::Sparse { .. } => pred.row_state[row] as usize,
+        }
+    }
+
+    /// The state of predecessor entry `k` (the row `pred.rows[k]`'s state).
+    #[inline(always)]
+    pub(crate) fn pred_state(&self, pred: &Predecessors, k: usize) -> usize {
+        match &self.trans {
+            Transitions::Deterministic { n_actions, .. } => pred.rows[k] as usize / n_actions,
+            Transitions::Sparse { .. } => pred.states[k] as usize,
         }
     }
 
@@ -542,10 +703,16 @@ impl Mdp {
         }
         let mut fill = copied(&count, poll)?;
         let mut rows = filled(count[n], 0u32, poll)?;
+        let sparse = !row_state.is_empty();
+        let mut states = filled(if sparse { count[n] } else { 0 }, 0u32, poll)?;
         for r in 0..n_rows {
             poll.tick(1)?;
+            let s = row_state.get(r).copied().unwrap_or(0);
             self.for_each_successor(r, |t, _| {
                 rows[fill[t]] = r as u32;
+                if sparse {
+                    states[fill[t]] = s;
+                }
                 fill[t] += 1;
             });
         }
@@ -553,6 +720,7 @@ impl Mdp {
             ptr: count,
             rows,
             row_state,
+            states,
         })
     }
 }

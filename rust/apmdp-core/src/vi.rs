@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use crate::error::SolveError;
 use crate::graph::{backward, forward, prob1};
-use crate::mdp::{Mdp, Transitions};
+use crate::mdp::{Folded, Mdp, Pattern, Transitions};
 use crate::plan::{extract, Plan};
 use crate::stop::{collect, copied, filled, in_blocks, Interrupted, Poller, POLL_EVERY};
 
@@ -331,6 +331,145 @@ pub struct Solution {
 trait Tr: Sync {
     fn rows(&self, s: usize) -> Range<usize>;
     fn expect(&self, row: usize, f: impl Fn(usize) -> f64) -> f64;
+    /// The factor of a row's cost ([`FoldTr`]: `1 / (1 - p_self)`; min-cost only).
+    #[inline(always)]
+    fn cost_scale(&self, _row: usize) -> f64 {
+        1.0
+    }
+    /// A row's Q-value in the model's own terms from the one the backup computed and the
+    /// state's value `vs` ([`FoldTr`] unfolds the self-loop; others return `q`).
+    #[inline(always)]
+    fn unfold(&self, _row: usize, q: f64, _vs: f64) -> f64 {
+        q
+    }
+}
+
+/// A state pointer stored as `usize` (the model's) or `u32` (a renumbered copy's).
+trait Ix: Copy + Sync {
+    fn ix(self) -> usize;
+}
+impl Ix for usize {
+    #[inline(always)]
+    fn ix(self) -> usize {
+        self
+    }
+}
+impl Ix for u32 {
+    #[inline(always)]
+    fn ix(self) -> usize {
+        self as usize
+    }
+}
+
+/// Rows with their self-loops folded in ([`Folded`]): for [`MinCostB`] only (its backup
+/// scales the row cost by [`Tr::cost_scale`]). `rp`, `col` and `pat` are the model's
+/// (`sp` its state pointers) or a renumbered copy's; the patterns are the model's.
+struct FoldTr<'a, P: Ix> {
+    sp: &'a [P],
+    rp: &'a [u32],
+    col: &'a [u32],
+    pat: &'a [u16],
+    f: &'a Folded,
+}
+
+impl<P: Ix> FoldTr<'_, P> {
+    /// Row `row`'s pattern.
+    #[inline(always)]
+    fn pattern(&self, row: usize) -> &Pattern {
+        debug_assert!(row < self.pat.len());
+        // SAFETY: `row` is a row of a state of the model or copy (`rows`), so it indexes
+        // `pat`, and every pattern id indexes `pats` (built together by `Folded::new`).
+        unsafe {
+            self.f
+                .pats
+                .get_unchecked(*self.pat.get_unchecked(row) as usize)
+        }
+    }
+
+    /// `sum p_t v[t]` over the `pat.len` entries of a row from entry `e` on.
+    #[inline(always)]
+    fn dot(&self, pat: &Pattern, e: usize, v: &[f64]) -> f64 {
+        let (off, len) = (pat.off as usize, pat.len as usize);
+        debug_assert!(e + len <= self.col.len() && off + len <= self.f.probs.len());
+        // SAFETY: a row's entries `rp[row]..rp[row + 1]` number `pat.len` and lie in
+        // `col`, and `pat.off + pat.len <= probs.len()` (`Folded::new`, `Local::new`);
+        // successors index `v` (the invariant of `Tr`).
+        unsafe {
+            let cols = self.col.get_unchecked(e..e + len);
+            let probs = self.f.probs.get_unchecked(off..off + len);
+            let mut acc = 0.0;
+            for (&c, &p) in cols.iter().zip(probs) {
+                acc += p * at(v, c as usize);
+            }
+            acc
+        }
+    }
+
+    /// A Gauss-Seidel pass of min-cost backups over `order` ([`sweep_gs`] for these rows:
+    /// each state's entries read in one run, no per-row pointers).
+    fn sweep_min_cost(&self, cost: Option<&[f64]>, order: &[u32], v: &mut [f64]) -> f64 {
+        let mut res: f64 = 0.0;
+        for &s in order {
+            let s = s as usize;
+            let rows = self.rows(s);
+            // SAFETY: `rows.start` is a row (or the end of the rows), indexing `rp`.
+            let mut e = unsafe { *self.rp.get_unchecked(rows.start) } as usize;
+            let mut best = f64::INFINITY;
+            for row in rows {
+                let pat = self.pattern(row);
+                let c = match cost {
+                    None => 1.0,
+                    Some(c) => c[row],
+                };
+                let q = c * pat.scale + self.dot(pat, e, v);
+                e += pat.len as usize;
+                if q < best {
+                    best = q;
+                }
+            }
+            let d = (best - v[s]).abs();
+            if d > res {
+                res = d;
+            }
+            v[s] = best;
+        }
+        res
+    }
+}
+
+impl<P: Ix> Tr for FoldTr<'_, P> {
+    #[inline(always)]
+    fn rows(&self, s: usize) -> Range<usize> {
+        self.sp[s].ix()..self.sp[s + 1].ix()
+    }
+    #[inline(always)]
+    fn expect(&self, row: usize, f: impl Fn(usize) -> f64) -> f64 {
+        let pat = self.pattern(row);
+        let (off, len) = (pat.off as usize, pat.len as usize);
+        let e = self.rp[row] as usize;
+        let mut acc = 0.0;
+        for (&c, &p) in self.col[e..e + len]
+            .iter()
+            .zip(&self.f.probs[off..off + len])
+        {
+            acc += p * f(c as usize);
+        }
+        acc
+    }
+    #[inline(always)]
+    fn cost_scale(&self, row: usize) -> f64 {
+        self.pattern(row).scale
+    }
+    #[inline(always)]
+    fn unfold(&self, row: usize, q: f64, vs: f64) -> f64 {
+        let pat = self.pattern(row);
+        if pat.self_p == 0.0 || pat.scale.is_infinite() {
+            q
+        } else {
+            // q = (c + sum p_t V(t)) / (1 - p): the row's own Q is c + p V(s) + sum p_t V(t).
+            (1.0 - pat.self_p) * q + pat.self_p * vs
+        }
+    }
 }
 
 struct DetTr<'a> {
@@ -424,7 +563,7 @@ impl Backup for MinCostB<'_> {
             None => 1.0,
             Some(c) => c[row],
         };
-        c + tr.expect(row, |t| at(v, t))
+        c * tr.cost_scale(row) + tr.expect(row, |t| at(v, t))
     }
 }
 
@@ -476,10 +615,22 @@ fn best_q<T: Tr, B: Backup>(tr: &T, b: &B, s: usize, v: &[f64]) -> f64 {
 
 /// Lowest action index whose Q is within a relative 1e-12 of the best.
 fn greedy<T: Tr, B: Backup>(tr: &T, b: &B, s: usize, v: &[f64]) -> i32 {
-    let best = best_q(tr, b, s, v);
+    let vs = v[s];
+    let q_of = |row: usize| tr.unfold(row, b.q(tr, row, v), vs);
+    let mut best = if B::MAXIMISE {
+        f64::NEG_INFINITY
+    } else {
+        f64::INFINITY
+    };
+    for row in tr.rows(s) {
+        let q = q_of(row);
+        if (B::MAXIMISE && q > best) || (!B::MAXIMISE && q < best) {
+            best = q;
+        }
+    }
     let eps = 1e-12 * best.abs().max(1.0);
     for (i, row) in tr.rows(s).enumerate() {
-        let q = b.q(tr, row, v);
+        let q = q_of(row);
         let ok = if B::MAXIMISE {
             q >= best - eps
         } else {
@@ -588,6 +739,19 @@ fn iterate<T: Tr, B: Backup>(
     values: &mut [f64],
     ctl: &Control<'_, '_>,
 ) -> Result<Run, Interrupted> {
+    iterate_with(tr, b, order, values, ctl, |o, v| sweep_gs(tr, b, o, v))
+}
+
+/// [`iterate`] with `gs` as the Gauss-Seidel pass over a block of the order (a kernel of
+/// its own for [`FoldTr`]: [`FoldTr::sweep_min_cost`]).
+fn iterate_with<T: Tr, B: Backup>(
+    tr: &T,
+    b: &B,
+    order: &[u32],
+    values: &mut [f64],
+    ctl: &Control<'_, '_>,
+    gs: impl Fn(&[u32], &mut [f64]) -> f64,
+) -> Result<Run, Interrupted> {
     let m = order.len();
     let mut sweeps = 0u64;
     let mut backups = 0u64;
@@ -629,7 +793,7 @@ fn iterate<T: Tr, B: Backup>(
             let r = if jacobi {
                 jacobi_block(tr, b, &order[a..e], values, &mut buf[a..e], ctl.par)
             } else {
-                sweep_gs(tr, b, &order[a..e], values)
+                gs(&order[a..e], values)
             };
             res = res.max(r);
             a = e;
@@ -672,6 +836,13 @@ enum LocalTrans {
         pidx: Vec<u16>,
         table: Vec<f64>,
     },
+    /// The model's [`Folded`] rows renumbered (patterns stay the model's).
+    Folded {
+        sp: Vec<u32>,
+        rp: Vec<u32>,
+        col: Vec<u32>,
+        pat: Vec<u16>,
+    },
 }
 
 /// A copy of the updated part of an MDP renumbered in sweep order: local state `i < m` is
@@ -685,8 +856,10 @@ struct Local {
 }
 
 impl Local {
+    #[allow(clippy::too_many_arguments)]
     fn new(
         mdp: &Mdp,
+        folded: Option<&Folded>,
         order: &[u32],
         values: &[f64],
         cost: Option<&[f64]>,
@@ -731,8 +904,51 @@ impl Local {
         };
         let lcost = cost.map(gather).transpose()?;
         let lrr = row_reward.map(gather).transpose()?;
-        let trans = match mdp.transitions() {
-            Transitions::Deterministic { n_actions, succ } => {
+        let trans = match (folded, mdp.transitions()) {
+            (Some(f), Transitions::Sparse { state_ptr, .. }) => {
+                // Scattered writes from a sequential pass over the model (random reads of
+                // the model's rows in sweep order would miss the cache once per state).
+                let entries = |s: usize| (f.rp[state_ptr[s + 1]] - f.rp[state_ptr[s]]) as usize;
+                let count = collect(n, poll, |s| entries(s) as u32)?;
+                let mut ep = Vec::with_capacity(m + 1);
+                ep.push(0usize);
+                for (i, &s) in order.iter().enumerate() {
+                    poll.at(i)?;
+                    ep.push(ep[i] + count[s as usize] as usize);
+                }
+                drop(count);
+                let n_local_rows = sp[m];
+                let mut rp = filled(n_local_rows + 1, 0u32, poll)?;
+                let mut col = filled(ep[m], 0u32, poll)?;
+                let mut pat = filled(n_local_rows, 0u16, poll)?;
+                for s in 0..n {
+                    poll.at(s)?;
+                    let i = local_of[s] as usize;
+                    if i >= m {
+                        continue;
+                    }
+                    let (r0, r1) = (state_ptr[s], state_ptr[s + 1]);
+                    let (e0, e1) = (f.rp[r0] as usize, f.rp[r1] as usize);
+                    let (rd, ed) = (sp[i], ep[i]);
+                    pat[rd..rd + r1 - r0].copy_from_slice(&f.pat[r0..r1]);
+                    for (j, r) in (r0..r1).enumerate() {
+                        rp[rd + j + 1] = (ed + f.rp[r + 1] as usize - e0) as u32;
+                    }
+                    for (d, &t) in col[ed..ed + e1 - e0].iter_mut().zip(&f.col[e0..e1]) {
+                        *d = local_of[t as usize];
+                    }
+                }
+                LocalTrans::Folded {
+                    sp: collect(sp.len(), poll, |i| sp[i] as u32)?,
+                    rp,
+                    col,
+                    pat,
+                }
+            }
+            (Some(_), Transitions::Deterministic { .. }) => {
+                unreachable!("only sparse models are folded")
+            }
+            (None, Transitions::Deterministic { n_actions, succ }) => {
                 // Local row i * k + a is global row order[i] * k + a.
                 let k = *n_actions;
                 let mut lsucc = filled(m * k, 0u32, poll)?;
@@ -750,12 +966,15 @@ impl Local {
                 })?;
                 LocalTrans::Det { k, succ: lsucc }
             }
-            Transitions::Sparse {
-                state_ptr,
-                row_ptr,
-                col,
-                prob,
-            } => {
+            (
+                None,
+                Transitions::Sparse {
+                    state_ptr,
+                    row_ptr,
+                    col,
+                    prob,
+                },
+            ) => {
                 // Per local state: its first row and first entry in the local arrays (one
                 // random read of the global pointers per state, none per row).
                 let mut ebase = Vec::with_capacity(m + 1);
@@ -1314,13 +1533,27 @@ pub(crate) fn solve_polled(
             }
         }};
     }
+    // Min-cost Gauss-Seidel on a sparse model sweeps its rows with the self-loops folded in.
+    let folded = match (objective, opts.method) {
+        (Objective::MinCost, Method::GaussSeidel) => mdp.folded(poll)?,
+        _ => None,
+    };
     let sorted = order.windows(2).all(|w| w[0] < w[1]);
     let use_local =
         opts.method == Method::GaussSeidel && order.len() >= opts.reorder_threshold && !sorted;
     let run = if use_local {
         // Gauss-Seidel in a scattered order: solve a copy renumbered in sweep order, so that
         // every sweep streams through memory (and neighbours in the order sit close).
-        let mut local = Local::new(mdp, &order, &values, mdp.cost(), row_reward, arrival, poll)?;
+        let mut local = Local::new(
+            mdp,
+            folded,
+            &order,
+            &values,
+            mdp.cost(),
+            row_reward,
+            arrival,
+            poll,
+        )?;
         let ident: Vec<u32> = collect(order.len(), poll, |i| i as u32)?;
         let run = {
             let (cost, rr, arr) = (
@@ -1329,6 +1562,18 @@ pub(crate) fn solve_polled(
                 local.arrival.as_deref(),
             );
             match &local.trans {
+                LocalTrans::Folded { sp, rp, col, pat } => {
+                    let f = folded.expect("a folded copy is made from the folded rows");
+                    let tr = FoldTr {
+                        sp,
+                        rp,
+                        col,
+                        pat,
+                        f,
+                    };
+                    let gs = |o: &[u32], v: &mut [f64]| tr.sweep_min_cost(cost, o, v);
+                    iterate_with(&tr, &MinCostB { cost }, &ident, &mut local.values, &ctl, gs)
+                }
                 LocalTrans::Det { k, succ } => {
                     dispatch!(
                         DetTr { k: *k, succ },
@@ -1375,6 +1620,17 @@ pub(crate) fn solve_polled(
             values[s as usize] = local.values[i];
         }
         run
+    } else if let (Some(f), Transitions::Sparse { state_ptr, .. }) = (folded, mdp.transitions()) {
+        let tr = FoldTr {
+            sp: state_ptr,
+            rp: &f.rp,
+            col: &f.col,
+            pat: &f.pat,
+            f,
+        };
+        let cost = mdp.cost();
+        let gs = |o: &[u32], v: &mut [f64]| tr.sweep_min_cost(cost, o, v);
+        iterate_with(&tr, &MinCostB { cost }, &order, &mut values, &ctl, gs)?
     } else {
         match mdp.transitions() {
             Transitions::Deterministic { n_actions, succ } => dispatch!(
@@ -1568,6 +1824,11 @@ mod tests {
         assert!((sol.values[1] - 1.0).abs() < 1e-12);
         assert_eq!(sol.policy[9], 0);
         assert_eq!(sol.policy[1], 1);
+        // The forward action's self-loop is folded in (cost 1 / (1 - 1/2) = 2, no waiting
+        // on the state's own old value): exact in 3 sweeps (unfolded, every sweep would
+        // only halve the error left by the self-loop: some 35 sweeps to 1e-10).
+        assert_eq!(sol.values[9], 2.0);
+        assert_eq!(sol.sweeps, 3);
         let jac = Options {
             method: Method::Jacobi,
             parallel_threshold: 1,

@@ -122,6 +122,34 @@ proptest! {
         }
     }
 
+    /// Min-cost Gauss-Seidel sweeps the rows with their self-loops folded in (the random
+    /// rows loop back often); Jacobi backs up the model's own rows: the same values, with
+    /// and without row costs, in place and on the renumbered copy.
+    #[test]
+    fn folded_gauss_seidel_matches_plain_jacobi((sp, rp, col, prob, target) in random_mdp(), costs in prop::collection::vec(0.5f64..3.0, 36), copy in any::<bool>()) {
+        let n_rows = rp.len() - 1;
+        for cost in [None, Some(&costs[..n_rows])] {
+            let mdp = Mdp::from_csr(&sp, &rp, &col, &prob, cost).unwrap();
+            let p = Problem { target: Some(&target), avoid: None, start: None };
+            let gs = Options { tol: 1e-12, reorder_threshold: if copy { 0 } else { usize::MAX }, ..Options::default() };
+            let g = solve(&mdp, Objective::MinCost, &p, &gs, &|| false).unwrap();
+            let jac = Options { tol: 1e-12, method: Method::Jacobi, ..Options::default() };
+            let j = solve(&mdp, Objective::MinCost, &p, &jac, &|| false).unwrap();
+            prop_assert_eq!(g.status, Status::Converged);
+            for s in 0..mdp.n_states() {
+                let (a, b) = (g.values[s], j.values[s]);
+                prop_assert!(a == b || (a - b).abs() <= 1e-7 * a.abs().max(1.0), "state {} gs {} jacobi {}", s, a, b);
+                if a.is_finite() && !target[s] {
+                    // The policy is greedy for the model's own rows.
+                    let c = |r: usize| cost.map_or(1.0, |c| c[r]);
+                    let best = mdp.rows(s).map(|r| c(r) + q(&mdp, r, &g.values, |x| x)).fold(f64::INFINITY, f64::min);
+                    let r = mdp.rows(s).start + g.policy[s] as usize;
+                    prop_assert!(c(r) + q(&mdp, r, &g.values, |x| x) <= best + 1e-9 * best.max(1.0));
+                }
+            }
+        }
+    }
+
     #[test]
     fn max_prob_in_unit_interval_and_methods_agree((sp, rp, col, prob, target) in random_mdp()) {
         let mdp = Mdp::from_csr(&sp, &rp, &col, &prob, None).unwrap();
