@@ -450,3 +450,27 @@ def test_successors_and_room_cells_without_world_sized_arrays(built) -> None:
             w.successors([w.n_cells])
         with pytest.raises(UnknownPlaceError):
             w.room_cells(len(w.rooms))
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 50, 1 << 20])
+def test_successor_rows_without_the_table(chunk) -> None:
+    for w in (
+        worlds.grid(2, 2, 3, 3, connection="stairs", internal_walls=True),
+        worlds.grid(3, 2, 2, 3, connection="open"),
+        worlds.grid(2, 3, 3, 4),
+    ):
+        n = w.n_cells
+        rows = [w._successor_rows(lo, min(lo + chunk, n)) for lo in range(0, n, chunk)]
+        assert w._succ is None and w._slab is None  # no table built, the slab dropped
+        assert np.array_equal(np.concatenate(rows), w.successor_table())
+        assert w._successor_rows(3, 9).dtype == np.int32
+
+
+def test_block_graphs_need_no_successor_table() -> None:
+    w = worlds.grid(3, 2, 3, 4)
+    edges = w.room_graph().edges
+    assert w._succ is None
+    fresh = worlds.grid(3, 2, 3, 4)
+    fresh.successor_table()
+    assert np.array_equal(edges, fresh.room_graph().edges)
+    assert w.room_graph().pairs() == fresh.room_graph().pairs()

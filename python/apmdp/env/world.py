@@ -305,6 +305,7 @@ class World:
         self._labelling = Labelling(self)
 
         self._succ: np.ndarray | None = None
+        self._slab: tuple[int, int, np.ndarray] | None = None
         self._csr: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._hierarchy: Hierarchy | None = None
         self._mdp: dict[float, MDP] = {}
@@ -642,6 +643,48 @@ class World:
             self._succ = succ
         return self._succ
 
+    def _successor_rows(self, lo: int, hi: int) -> np.ndarray:
+        """``successor_table()[lo:hi]``, without building the table when it is not built.
+
+        From a padded index grid of only the z-layers around those cells (one layer on
+        each side), kept for the next call: reading the rows in increasing chunks, as the
+        block graphs do, indexes every layer about three times and allocates nothing of the
+        world's size (the whole table is 24 B per cell, the whole padded grid 4 B per grid
+        cell). The grid is dropped after the last row.
+        """
+        if self._succ is not None:
+            return self._succ[lo:hi]
+        nx, ny, nz = self._shape
+        lin, n = self._lin, self.n_cells
+        layer = nx * ny
+        px, py = nx + 2, ny + 2
+        z0, z1 = int(lin[lo]) // layer, int(lin[hi - 1]) // layer
+        za, zb = max(z0 - 1, 0), min(z1 + 1, nz - 1)
+        if self._slab is None or self._slab[:2] != (za, zb):
+            self._slab = None
+            a = int(np.searchsorted(lin, lin.dtype.type(za * layer)))
+            b = n if zb == nz - 1 else int(np.searchsorted(lin, lin.dtype.type((zb + 1) * layer)))
+            grid = np.full((zb - za + 3) * px * py, -1, dtype=np.int32)
+            for c in range(a, b, 1 << 20):
+                d = min(c + (1 << 20), b)
+                grid[self._slab_index(c, d, za)] = np.arange(c, d, dtype=np.int32)
+            self._slab = (za, zb, grid)
+        grid = self._slab[2]
+        offsets = np.array([dx + dy * px + dz * px * py for dx, dy, dz in DELTAS.tolist()])
+        target = grid[self._slab_index(lo, hi, za)[:, None] + offsets[None, :]]
+        out = np.where(target >= 0, target, np.arange(lo, hi, dtype=np.int32)[:, None])
+        if hi >= n:
+            self._slab = None
+        return out.astype(np.int32, copy=False)
+
+    def _slab_index(self, lo: int, hi: int, za: int) -> np.ndarray:
+        """Positions of cells lo..hi-1 in a padded grid whose first real layer is ``za``."""
+        nx, ny, _ = self._shape
+        v = self._lin[lo:hi].astype(np.int64)
+        z, rest = np.divmod(v, nx * ny)
+        y, x = np.divmod(rest, nx)
+        return (z - za + 1) * ((nx + 2) * (ny + 2)) + (y + 1) * (nx + 2) + (x + 1)
+
     def successors(self, cells: object) -> np.ndarray:
         """The successor table's rows of some cells, without building the whole table.
 
@@ -763,17 +806,17 @@ class World:
         :meth:`level` are views of it.
         """
         if self._hierarchy is None:
-            # The hierarchy reads the moves in chunks of the successor table (faster than
-            # World.successors from coordinates over the whole world), through a weak
-            # reference: whoever keeps the hierarchy (a planner's cache) does not keep the
-            # world alive.
-            table = weakref.WeakMethod(self.successor_table)
+            # The hierarchy reads the moves in chunks (World._successor_rows: slices of the
+            # successor table when it is built, else from a few z-layers at a time, so the
+            # block graphs need no world-sized table), through a weak reference: whoever
+            # keeps the hierarchy (a planner's cache) does not keep the world alive.
+            rows = weakref.WeakMethod(self._successor_rows)
 
             def moves(lo: int, hi: int) -> np.ndarray:
-                method = table()
+                method = rows()
                 if method is None:
                     raise WorldError("the world of this hierarchy is gone")
-                return method()[lo:hi]
+                return method(lo, hi)
 
             self._hierarchy = Hierarchy(
                 moves,
