@@ -166,3 +166,42 @@ def test_what_calls_share_never_changes_a_plan_or_its_counts() -> None:
     # A fresh context (as in a new process) gives the same answers.
     context_module._contexts.clear()
     assert run(tasks[::-1]) == first
+
+
+@pytest.mark.parametrize("objective", ["steps", "paper"])
+def test_level0_on_a_floor_model_is_the_whole_world_solve(objective: str) -> None:
+    # A stay guard restricted to a floor: the floor's local model (states in world order)
+    # gives the whole world's plan and counts, start copies included.
+    w = worlds.get("e2")
+    ctx = context_of(w)
+    h = ctx.hierarchy
+    task = build_task(w, "!cell_12_2_7 U (floor_3 | room_5)")
+    lab = ctx.cell_letters(task.propositions)
+    n_letters = int(task.delta.shape[1])
+    every = np.ones(n_letters, dtype=bool)
+    goal = ctx.guard(task.delta[task.q0] != task.delta[task.q0, 0], lab)
+    free = ctx.guard(every, lab)
+    solved = 0
+    for floor in range(h.n_blocks(2)):
+        blocks = np.zeros(h.n_blocks(2), dtype=bool)
+        blocks[floor] = True
+        stay = free.restricted(2, blocks, every)
+        cells = np.flatnonzero(h.block_of_cell(2) == floor)
+        named = [c for c in (w.index_of((12, 2, 7)),) if h.block_of_cell(2)[c] == floor]
+        starts = [*cells[::97].tolist(), *cells[goal.at(cells)][:3].tolist(), *named]
+        for start in starts:
+            got = []
+            for local in (True, False):
+                stats = PlanStats(method="apmdp", objective=objective)
+                levels = LevelSolver(ctx, Solver(SolverSettings(objective), stats), stats)
+                if local:
+                    seg = levels._in_region(start, goal, stay, ctx.local_region(2, blocks))
+                else:
+                    seg = levels.cells.solve(start, goal, stay)
+                counts = (stats.backups, stats.backups_paper, stats.solves, stats.sweeps)
+                got.append((seg, counts, dict(stats.sizes), stats.converged))
+            assert got[0] == got[1]
+            solved += got[0][0] is not None
+    assert solved > 0
+    # Sub-problems over a small enough part of the world take the local path.
+    assert ctx.local_region(2, blocks).cells.shape[0] < h.n_cells

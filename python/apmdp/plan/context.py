@@ -12,7 +12,9 @@ planning call on the world:
   and its guards, kept in an LRU bounded by the number of labellings (and by the bytes of
   the labelling arrays kept, which only small worlds keep: a labelling is read through
   :class:`~apmdp.plan.letters.CellLetters`),
-- the block masks of "reach block b2, stay in block b" one level down.
+- the block masks of "reach block b2, stay in block b" one level down,
+- a few sets of blocks (a floor) as local level-0 models (:class:`LocalRegion`), for the
+  level-0 sub-problems that stay in them (kept up to :data:`REGION_STATES` states).
 
 Nothing here is proportional to the world per cached room: a room's local model indexes
 only its own cells and rim. A context is found with :func:`context_of`; contexts of at
@@ -27,6 +29,7 @@ import weakref
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -51,6 +54,7 @@ __all__ = [
     "DEFAULT_LOCAL_STATES",
     "MAX_WORLDS",
     "EdgeCache",
+    "LocalRegion",
     "LocalRoom",
     "PlanningContext",
     "context_of",
@@ -70,6 +74,8 @@ MAX_WORLDS = 8
 MAX_GUARDS = 1024
 #: Transition tables whose edges are kept per labelling (emptied likewise).
 MAX_TABLES = 256
+#: Local states kept in the cache of block sets' local models (the latest is always kept).
+REGION_STATES = 1 << 23
 
 
 @dataclass(frozen=True)
@@ -140,6 +146,24 @@ class LocalRoom:
             goal, avoid = self.hop_masks(room2)
             got = self._models[room2] = Hop(self.mdp, goal, avoid, self.cells)
         return got
+
+
+class LocalRegion(NamedTuple):
+    """Some blocks of one level as a small level-0 model (see :meth:`PlanningContext.local_region`).
+
+    Attributes:
+        cells: int64[k] (sorted, read-only), the world cell of every local state: the
+            blocks' cells and the cells outside them one move away, in world order.
+        cell_list: ``cells`` as a list of ints (plans are mapped back through it).
+        table: int32[k, n_actions] (read-only), the local successor table (a cell outside
+            the blocks moves to itself).
+        mdp: the table as an :class:`apmdp.MDP`.
+    """
+
+    cells: np.ndarray
+    cell_list: list[int]
+    table: np.ndarray
+    mdp: MDP
 
 
 class Labelling:
@@ -219,6 +243,7 @@ class PlanningContext:
         self._children: dict[tuple[int, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
         self._children = {}
         self._letters: OrderedDict[Hashable, Labelling] = OrderedDict()
+        self._regions: OrderedDict[tuple[int, bytes], LocalRegion] = OrderedDict()
         self.build_seconds = 0.0
 
     # ------------------------------------------------------------------ shared models
@@ -295,6 +320,49 @@ class PlanningContext:
             self._local_states -= old.n_states
         self.build_seconds += time.perf_counter() - t0
         return local
+
+    def local_region(self, level: int, blocks: np.ndarray) -> LocalRegion:
+        """The level-0 model of some blocks of ``level`` and the cells one move outside.
+
+        As :meth:`local_room` for a set of blocks (e.g. one floor), but with the local
+        states in world order (the blocks' cells and the outside cells interleaved as
+        their indices are): a sub-problem whose stay cells lie in the blocks is solved on
+        it with the same reachable states, in the same order, as on the whole world.
+        Kept in an LRU of at most :data:`REGION_STATES` local states (the latest always).
+
+        Args:
+            level: the blocks' level (>= 1).
+            blocks: bool [n_blocks(level)], the blocks.
+        """
+        key = (level, np.packbits(blocks).tobytes())
+        got = self._regions.get(key)
+        if got is not None:
+            self._regions.move_to_end(key)
+            return got
+        t0 = time.perf_counter()
+        world = self._alive()
+        h = self.hierarchy
+        rooms = np.flatnonzero(blocks[h.ancestors(1, level)] if level > 1 else blocks)
+        inside = np.sort(np.concatenate([world.room_cells(int(r)) for r in rooms]))
+        succ = world.successors(inside)
+        flat = succ.reshape(-1)
+        out = ~blocks[h.block_of_cell(level)[flat]]
+        rim = np.unique(flat[out]).astype(np.int64)
+        cells = np.sort(np.concatenate([inside.astype(np.int64), rim]))
+        table = np.empty((cells.shape[0], succ.shape[1]), dtype=np.int32)
+        table[np.searchsorted(cells, inside)] = np.searchsorted(cells, flat).reshape(succ.shape)
+        at_rim = np.searchsorted(cells, rim)
+        table[at_rim] = at_rim[:, None]
+        for a in (cells, table):
+            a.setflags(write=False)
+        got = LocalRegion(cells, cells.tolist(), table, MDP.from_successors(table))
+        self._regions[key] = got
+        states = sum(r.cells.shape[0] for r in self._regions.values())
+        while states > REGION_STATES and len(self._regions) > 1:
+            _, old = self._regions.popitem(last=False)
+            states -= old.cells.shape[0]
+        self.build_seconds += time.perf_counter() - t0
+        return got
 
     @property
     def cached_rooms(self) -> int:

@@ -29,7 +29,8 @@ from typing import cast
 
 import numpy as np
 
-from apmdp.plan.context import LocalRoom, PlanningContext
+from apmdp.mdp import MDP
+from apmdp.plan.context import LocalRegion, LocalRoom, PlanningContext
 from apmdp.plan.guards import Guard, LetterGuard, MaskGuard
 from apmdp.plan.level0 import CellSolver
 from apmdp.plan.refine import AbstractPlan, Holes, HopRefinement, Refinement
@@ -41,6 +42,9 @@ __all__ = ["LevelSolver"]
 
 #: A memo miss (``None`` is a memoised "no plan").
 _MISSING = object()
+#: A level-0 sub-problem is solved on its stay blocks' local model when they hold at most
+#: this fraction (1 / REGION_SHARE) of the world's cells.
+REGION_SHARE = 4
 
 
 @dataclass(frozen=True)
@@ -129,7 +133,7 @@ class LevelSolver:
                 found = self._landmark(start, goal, stay)
                 if found is not None:
                     return found
-            return self.cells.solve(start, goal, stay)
+            return self.level0(start, goal, stay)
         if not goal.determines(level):
             return self.reach(level - 1, start, goal, stay)
         b0 = int(self.h.block_of_cell(level)[start])
@@ -147,8 +151,71 @@ class LevelSolver:
     def below(self, level: int, start: int, goal: Guard, stay: Guard) -> Segment | None:
         """A refinement one level down (block-determined sets: no landmark search)."""
         if level == 0:
-            return self.cells.solve(start, goal, stay)
+            return self.level0(start, goal, stay)
         return self.reach(level, start, goal, stay)
+
+    def level0(self, start: int, goal: Guard, stay: Guard) -> Segment | None:
+        """A level-0 sub-problem: on its stay blocks' local model when it has one.
+
+        A stay guard restricted to some blocks (a floor hop's) keeps every state the
+        solve reaches within those blocks and one move outside: the sub-problem is solved
+        on their :class:`~apmdp.plan.context.LocalRegion` (states in world order: the
+        same solve as on the whole world, without a world-sized MDP or mask) when they
+        hold at most 1 / :data:`REGION_SHARE` of the world's cells; otherwise on the whole
+        world (:class:`~apmdp.plan.level0.CellSolver`).
+        """
+        within = stay.within if isinstance(stay, LetterGuard) else None
+        if within is not None:
+            wl, wm = within
+            inside = bool(wm[self.h.block_of_cell(wl)[start]])
+            size = int(self.h.graph(wl).sizes[wm].sum())
+            if inside and size * REGION_SHARE <= self.ctx.n_cells:
+                return self._in_region(start, goal, stay, self.ctx.local_region(wl, wm))
+        return self.cells.solve(start, goal, stay)
+
+    def _in_region(
+        self, start: int, goal: Guard, stay: Guard, region: LocalRegion
+    ) -> Segment | None:
+        """:meth:`CellSolver.solve` on a local model holding every state it reaches.
+
+        The same memo entry, counts and start-copy rule (the copy is the last state, as
+        on the whole world).
+        """
+        sub = SubProblem(0, start, goal.key, stay.key)
+        memo = self.memo
+        if sub in memo:
+            self.stats.memo_hits += 1
+            return memo[sub]
+        self.stats.add_level(0)
+        cells = region.cells
+        i = int(np.searchsorted(cells, start))
+        goal_l = goal.at(cells)
+        avoid_l = ~(goal_l | stay.at(cells))
+        k = cells.shape[0]
+        s0 = i
+        extra: list[np.ndarray] = []
+        if goal_l[i] or avoid_l[i]:
+            # The start copy, the last state (as on the whole world).
+            extra.append(region.table[i])
+            goal_l, avoid_l, s0 = np.append(goal_l, False), np.append(avoid_l, False), k
+        if not goal_l.any() and goal.nonempty():
+            # Goal cells outside the model only: the whole world's solve runs (and counts)
+            # though it cannot reach them; an unreachable goal state makes this one so.
+            extra.append(np.full(region.table.shape[1], k + len(extra), dtype=np.int32))
+            goal_l, avoid_l = np.append(goal_l, True), np.append(avoid_l, False)
+        mdp = region.mdp
+        if extra:
+            table = np.vstack([region.table, *[row[None, :] for row in extra]])
+            mdp = MDP.from_successors(np.ascontiguousarray(table, dtype=np.int32))
+        reach = self.solver.reach(mdp, goal_l, avoid_l, s0)
+        seg = None
+        if reach is not None:
+            out = region.cell_list
+            seg = Segment(
+                tuple([start if c == k else out[c] for c in reach.states]), tuple(reach.actions)
+            )
+        memo[sub] = seg
+        return seg
 
     def _dropped(self) -> None:
         self.stats.levels_used["dropped"] = self.stats.levels_used.get("dropped", 0) + 1
