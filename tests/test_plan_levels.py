@@ -195,7 +195,7 @@ def test_level0_on_a_floor_model_is_the_whole_world_solve(objective: str) -> Non
                 stats = PlanStats(method="apmdp", objective=objective)
                 levels = LevelSolver(ctx, Solver(SolverSettings(objective), stats), stats)
                 if local:
-                    seg = levels._in_region(start, goal, stay, ctx.local_region(2, blocks))
+                    seg = levels.cells.solve(start, goal, stay, region=ctx.local_region(2, blocks))
                 else:
                     seg = levels.cells.solve(start, goal, stay)
                 counts = (stats.backups, stats.backups_paper, stats.solves, stats.sweeps)

@@ -11,7 +11,9 @@ own MDP, with the same memo, counts and start-copy rule:
 The start of a sub-problem has already been read by the automaton, so it must not count
 as a goal or a failure itself: when it is one, the solve starts from a copy of it (state
 ``n_cells``) that only leads on. This is the one place a planning call builds a
-world-sized array per sub-problem (the masks, and the MDP with the start copy).
+world-sized array per sub-problem (the masks, and the MDP with the start copy), unless
+the sub-problem is given a local model of some blocks that holds every state it reaches
+(:class:`~apmdp.plan.context.LocalRegion`): the same solve on fewer states.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from collections.abc import Callable
 import numpy as np
 
 from apmdp.mdp import MDP
+from apmdp.plan.context import LocalRegion
 from apmdp.plan.guards import Guard
 from apmdp.plan.result import PlanStats
 from apmdp.plan.solver import Solver
@@ -83,7 +86,13 @@ class CellSolver:
         return MDP.from_successors(np.ascontiguousarray(table, dtype=np.int32))
 
     def solve(
-        self, start: int, goal: Guard, stay: Guard, sub: SubProblem | None = None
+        self,
+        start: int,
+        goal: Guard,
+        stay: Guard,
+        sub: SubProblem | None = None,
+        *,
+        region: LocalRegion | None = None,
     ) -> Segment | None:
         """Reach a ``goal`` cell from ``start``, every cell before it in ``stay``.
 
@@ -92,6 +101,8 @@ class CellSolver:
             goal: the goal cells.
             stay: the stay cells.
             sub: the memo key (default: the level-0 sub-problem of the two guards).
+            region: a local model holding ``start`` and every stay cell (deterministic
+                worlds only): solved on it, with the same plan and counts.
         """
         if sub is None:
             sub = SubProblem(0, start, goal.key, stay.key)
@@ -100,6 +111,9 @@ class CellSolver:
             self.stats.memo_hits += 1
             return memo[sub]
         self.stats.add_level(0)
+        if region is not None:
+            seg = memo[sub] = self._in_region(start, goal, stay, region)
+            return seg
         goal_m = goal.mask
         avoid = ~(goal_m | stay.mask)
         copy = bool(goal_m[start] or avoid[start])
@@ -122,6 +136,39 @@ class CellSolver:
             self._solved(sub, copy)
         memo[sub] = seg
         return seg
+
+    def _in_region(
+        self, start: int, goal: Guard, stay: Guard, region: LocalRegion
+    ) -> Segment | None:
+        """The solve on a local model holding every state it reaches (see :meth:`solve`).
+
+        Its states are in world order, the start copy is the last, and a goal whose cells
+        all lie outside the model gets an unreachable goal state (the whole world's solve
+        runs, and counts, though it cannot reach them): the same solve, state for state.
+        """
+        cells = region.cells
+        i = int(np.searchsorted(cells, start))
+        goal_l = goal.at(cells)
+        avoid_l = ~(goal_l | stay.at(cells))
+        k = cells.shape[0]
+        s0 = i
+        extra: list[np.ndarray] = []
+        if goal_l[i] or avoid_l[i]:
+            extra.append(region.table[i])
+            goal_l, avoid_l, s0 = np.append(goal_l, False), np.append(avoid_l, False), k
+        if not goal_l.any() and goal.nonempty():
+            extra.append(np.full(region.table.shape[1], k + len(extra), dtype=np.int32))
+            goal_l, avoid_l = np.append(goal_l, True), np.append(avoid_l, False)
+        mdp = region.mdp
+        if extra:
+            table = np.vstack([region.table, *[row[None, :] for row in extra]])
+            mdp = MDP.from_successors(np.ascontiguousarray(table, dtype=np.int32))
+        reach = self.solver.reach(mdp, goal_l, avoid_l, s0)
+        if reach is None:
+            return None
+        out = region.cell_list
+        cells_of = [start if c == k else out[c] for c in reach.states]
+        return Segment(tuple(cells_of), tuple(reach.actions))
 
     def _solved(self, sub: SubProblem, copy: bool) -> None:
         """Called after each successful solve (the slippery solver keeps its policy)."""

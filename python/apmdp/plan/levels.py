@@ -29,8 +29,7 @@ from typing import cast
 
 import numpy as np
 
-from apmdp.mdp import MDP
-from apmdp.plan.context import LocalRegion, LocalRoom, PlanningContext
+from apmdp.plan.context import LocalRoom, PlanningContext
 from apmdp.plan.guards import Guard, LetterGuard, MaskGuard
 from apmdp.plan.level0 import CellSolver
 from apmdp.plan.refine import AbstractPlan, Holes, HopRefinement, Refinement
@@ -170,52 +169,9 @@ class LevelSolver:
             inside = bool(wm[self.h.block_of_cell(wl)[start]])
             size = int(self.h.graph(wl).sizes[wm].sum())
             if inside and size * REGION_SHARE <= self.ctx.n_cells:
-                return self._in_region(start, goal, stay, self.ctx.local_region(wl, wm))
+                region = self.ctx.local_region(wl, wm)
+                return self.cells.solve(start, goal, stay, region=region)
         return self.cells.solve(start, goal, stay)
-
-    def _in_region(
-        self, start: int, goal: Guard, stay: Guard, region: LocalRegion
-    ) -> Segment | None:
-        """:meth:`CellSolver.solve` on a local model holding every state it reaches.
-
-        The same memo entry, counts and start-copy rule (the copy is the last state, as
-        on the whole world).
-        """
-        sub = SubProblem(0, start, goal.key, stay.key)
-        memo = self.memo
-        if sub in memo:
-            self.stats.memo_hits += 1
-            return memo[sub]
-        self.stats.add_level(0)
-        cells = region.cells
-        i = int(np.searchsorted(cells, start))
-        goal_l = goal.at(cells)
-        avoid_l = ~(goal_l | stay.at(cells))
-        k = cells.shape[0]
-        s0 = i
-        extra: list[np.ndarray] = []
-        if goal_l[i] or avoid_l[i]:
-            # The start copy, the last state (as on the whole world).
-            extra.append(region.table[i])
-            goal_l, avoid_l, s0 = np.append(goal_l, False), np.append(avoid_l, False), k
-        if not goal_l.any() and goal.nonempty():
-            # Goal cells outside the model only: the whole world's solve runs (and counts)
-            # though it cannot reach them; an unreachable goal state makes this one so.
-            extra.append(np.full(region.table.shape[1], k + len(extra), dtype=np.int32))
-            goal_l, avoid_l = np.append(goal_l, True), np.append(avoid_l, False)
-        mdp = region.mdp
-        if extra:
-            table = np.vstack([region.table, *[row[None, :] for row in extra]])
-            mdp = MDP.from_successors(np.ascontiguousarray(table, dtype=np.int32))
-        reach = self.solver.reach(mdp, goal_l, avoid_l, s0)
-        seg = None
-        if reach is not None:
-            out = region.cell_list
-            seg = Segment(
-                tuple([start if c == k else out[c] for c in reach.states]), tuple(reach.actions)
-            )
-        memo[sub] = seg
-        return seg
 
     def _dropped(self) -> None:
         self.stats.levels_used["dropped"] = self.stats.levels_used.get("dropped", 0) + 1
