@@ -383,3 +383,44 @@ def test_option_enums_match_the_planners_vocabularies() -> None:
     assert PlanOptions.of(method="apmdp-level0").effective_level_rule is LevelRule.LEVEL0
     with pytest.raises(errors.InvalidArgumentError, match="level_rule is 'level0'"):
         PlanOptions.of(level_rule="level0")  # internal: follows from the method and the slip
+
+
+@pytest.mark.parametrize(
+    "task",
+    [
+        "F (room_4 & (!(room_2 | room_5) U room_3))",
+        "F ((room_4 | room_6) & (!(room_2 | room_5) U room_3))",
+        "F (room_4 & F (room_6 & (!(room_2 | room_5) U room_3)))",
+        "F (floor_1 & (!(room_2 | room_5) U room_3))",
+    ],
+)
+def test_rooms_rule_futile_repairs_out_alike(e1, monkeypatch, task: str) -> None:
+    """The room-level pre-check of a hand-off repair changes no plan and no count.
+
+    It skips the cells' reachability (a world-sized MDP and masks) only where that would
+    find the path incompletable from the start: "room 4, then room 3 avoiding rooms 2 and
+    5" is infeasible (room 4 reaches room 3 only through them), and is decided so with no
+    call to the cells' reachability.
+    """
+    from apmdp.plan import apmdp as module
+
+    calls: list[int] = []
+    exact = module._completable
+
+    def counted(ctx, edges):  # type: ignore[no-untyped-def]
+        calls.append(len(edges))
+        return exact(ctx, edges)
+
+    monkeypatch.setattr(module, "_completable", counted)
+    got = apmdp.plan(e1, task)
+    skipped = not calls
+    monkeypatch.setattr(module, "_rooms_may_complete", lambda *_: True)
+    ref = apmdp.plan(e1, task)
+    assert (got.status, got.cells, got.actions) == (ref.status, ref.cells, ref.actions)
+    assert (got.stats.backups, got.stats.solves, got.stats.fallbacks) == (
+        ref.stats.backups,
+        ref.stats.solves,
+        ref.stats.fallbacks,
+    )
+    if task.startswith("F (room_4 & (!"):
+        assert got.status == "infeasible" and skipped and calls

@@ -78,6 +78,36 @@ def _policy(
     return out
 
 
+def _rooms_may_complete(ctx: PlanningContext, sets: list[tuple[Guard, Guard]], start: int) -> bool:
+    """Whether the rooms allow the path's edges to be taken in turn from ``start``.
+
+    :func:`_completable` on the room graph, every room that holds a goal (stay) cell
+    taken as a goal (stay) room: a superset of the cells' answer (a cell from which the
+    rest can be completed lies in a room this finds), from the guards' blocks and the
+    room adjacency only. ``False`` means ``_completable(...)[0][start]`` is ``False``:
+    the world-sized repair can be skipped with the same outcome.
+    """
+    g = ctx.hierarchy.graph(1)
+    a, b = g.edges[:, 0], g.edges[:, 1]  # both ways
+
+    def near(rooms: np.ndarray) -> np.ndarray:
+        out = rooms.copy()
+        out[a[rooms[b]]] = True
+        return out
+
+    onward = np.ones(g.n_blocks, dtype=bool)
+    for goal, stay in reversed(sets):
+        reach = goal.any_blocks(1) & onward
+        through = stay.any_blocks(1)
+        while True:
+            grown = reach | (near(reach) & through)
+            if np.array_equal(grown, reach):
+                break
+            reach = grown
+        onward = near(reach)
+    return bool(onward[int(g.block_of_cell[start])])
+
+
 def _completable(
     ctx: PlanningContext, edges: list[tuple[np.ndarray, np.ndarray]]
 ) -> list[np.ndarray]:
@@ -221,9 +251,11 @@ def plan_apmdp(
         if failed is not None and failed > 0:
             # A sub-goal was reached where the next one is unreachable: repair the
             # hand-offs with the cells from which the rest of the path can be completed.
+            # The rooms rule most futile repairs out first, without a world-sized array.
             sets = [masks(q, q2) for q, q2 in pairwise(path)]
-            allowed = _completable(ctx, [(g.mask, s.mask) for g, s in sets])
-            if allowed[0][start]:
+            may = _rooms_may_complete(ctx, sets, start)
+            allowed = _completable(ctx, [(g.mask, s.mask) for g, s in sets]) if may else None
+            if allowed is not None and allowed[0][start]:
                 stats.fallbacks.append(
                     f"hand-off repair on path {list(path)} (failed at edge {failed})"
                 )
