@@ -5,7 +5,7 @@
 //! once it is raised.
 
 use crate::error::SolveError;
-use crate::mdp::Mdp;
+use crate::mdp::{prefetch, Mdp};
 use crate::stop::{collect, copied, filled, Interrupted, Poller};
 
 /// States reachable from `start` through non-terminal states (terminal states are included
@@ -99,6 +99,16 @@ pub(crate) fn backward(
     let mut head = 0;
     while head < order.len() {
         poll.tick(1)?;
+        // The queue says which predecessor lists come next: fetch them ahead (each is a
+        // cache miss otherwise, the search's main cost on large models).
+        if let Some(&far) = order.get(head + 2 * AHEAD) {
+            prefetch(&pred.ptr, far as usize);
+        }
+        if let Some(&near) = order.get(head + AHEAD) {
+            let k = pred.ptr[near as usize];
+            prefetch(&pred.states, k);
+            prefetch(&pred.rows, k);
+        }
         let t = order[head] as usize;
         head += 1;
         for k in pred.ptr[t]..pred.ptr[t + 1] {
@@ -179,6 +189,9 @@ pub fn completable(
     out.reverse();
     Ok(out)
 }
+
+/// How many queue entries ahead the backward search fetches predecessor lists.
+const AHEAD: usize = 8;
 
 /// Scans of per-state arrays poll once per block of this many states.
 const BLOCK: usize = crate::stop::POLL_EVERY;

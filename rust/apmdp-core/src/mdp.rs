@@ -97,6 +97,23 @@ impl PackedProbs {
     }
 }
 
+/// Hints the CPU to fetch `s[i]` into the cache (nothing when `i` is out of bounds or on
+/// other architectures): for searches whose next reads are known some steps ahead.
+#[inline(always)]
+pub(crate) fn prefetch<T>(s: &[T], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if i < s.len() {
+        // SAFETY: the pointer is in bounds, and a prefetch only loads a cache line (it
+        // reads nothing into the program and cannot fault).
+        unsafe {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            _mm_prefetch::<_MM_HINT_T0>(s.as_ptr().add(i) as *const i8);
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (s, i);
+}
+
 /// A sparse model's rows with their self-loops folded in, for min-cost Gauss-Seidel.
 ///
 /// A row `r` of state `s` with cost `c`, self-loop probability `p = sum of p(s|s,r)` and

@@ -395,13 +395,21 @@ impl<P: Ix> FoldTr<'_, P> {
         // `col`, and `pat.off + pat.len <= probs.len()` (`Folded::new`, `Local::new`);
         // successors index `v` (the invariant of `Tr`).
         unsafe {
-            let cols = self.col.get_unchecked(e..e + len);
-            let probs = self.f.probs.get_unchecked(off..off + len);
-            let mut acc = 0.0;
-            for (&c, &p) in cols.iter().zip(probs) {
-                acc += p * at(v, c as usize);
+            let c = |j: usize| *self.col.get_unchecked(e + j) as usize;
+            let p = |j: usize| *self.f.probs.get_unchecked(off + j);
+            // The short rows of grid worlds unrolled (same order of additions as the loop).
+            match len {
+                1 => p(0) * at(v, c(0)),
+                2 => p(0) * at(v, c(0)) + p(1) * at(v, c(1)),
+                3 => p(0) * at(v, c(0)) + p(1) * at(v, c(1)) + p(2) * at(v, c(2)),
+                _ => {
+                    let mut acc = 0.0;
+                    for j in 0..len {
+                        acc += p(j) * at(v, c(j));
+                    }
+                    acc
+                }
             }
-            acc
         }
     }
 
@@ -411,18 +419,18 @@ impl<P: Ix> FoldTr<'_, P> {
         let mut res: f64 = 0.0;
         for &s in order {
             let s = s as usize;
-            let rows = self.rows(s);
-            // SAFETY: `rows.start` is a row (or the end of the rows), indexing `rp`.
-            let mut e = unsafe { *self.rp.get_unchecked(rows.start) } as usize;
             let mut best = f64::INFINITY;
-            for row in rows {
+            for row in self.rows(s) {
                 let pat = self.pattern(row);
                 let c = match cost {
                     None => 1.0,
                     Some(c) => c[row],
                 };
+                // Each row's first entry from `rp` (not a running sum of the rows' lengths:
+                // that would chain every row's reads to the previous row's pattern).
+                // SAFETY: `row` is a row, so `row < rp.len()`.
+                let e = unsafe { *self.rp.get_unchecked(row) } as usize;
                 let q = c * pat.scale + self.dot(pat, e, v);
-                e += pat.len as usize;
                 if q < best {
                     best = q;
                 }
