@@ -483,9 +483,9 @@ class World:
         """
         if self._room_zyx is None:
             nx, ny, nz = self._shape
-            grid = np.zeros(nz * ny * nx, dtype=np.int32)
-            grid[self._lin] = np.asarray(self._rooms, dtype=np.int32)[self._room_index]
-            grid = grid.reshape(nz, ny, nx)
+            flat = np.zeros(nz * ny * nx, dtype=np.int32)
+            flat[self._lin] = np.asarray(self._rooms, dtype=np.int32)[self._room_index]
+            grid = flat.reshape(nz, ny, nx)
             grid.setflags(write=False)
             self._room_zyx = grid
         return self._room_zyx
