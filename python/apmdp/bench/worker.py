@@ -42,11 +42,12 @@ def run_task(
 ) -> list[dict[str, Any]]:
     """Plan ``task`` with each method and return one row per method (see ``ROW_COLUMNS``).
 
-    Fairness between methods: the task's alphabet over the world (``world.letters``, a
-    cache every method would otherwise fill for those after it) is computed before any
-    timing, and the methods' order rotates with the task index, so no method is always
-    first. With ``repeat > 1`` each method plans the task that many times and the fastest
-    time is kept (backups and plans are deterministic).
+    Fairness between methods: the task's alphabet over the world (``world.letter_layout``,
+    and ``world.letters`` when a method other than AP-MDP reads it: caches every method
+    would otherwise fill for those after it) is computed before any timing, and the
+    methods' order rotates with the task index, so no method is always first.
+    With ``repeat > 1`` each method plans the task that many times and the fastest time
+    is kept (backups and plans are deterministic).
 
     A planner exception (a bug, e.g. a failed plan check) does not stop the benchmark: it
     becomes a row with status ``"error"`` and the message in ``note``.
@@ -55,7 +56,13 @@ def run_task(
 
     try:
         warm_up(world, methods, objective, options)
-        world.letters(sorted(parse(task.formula).propositions))
+        props = sorted(parse(task.formula).propositions)
+        # What the methods read: AP-MDP the letters per room (the layout), the others the
+        # letter of every cell (world-sized: 400 MB at 10^8 cells, kept by the world).
+        if len(props) <= 64:
+            world.letter_layout(props)
+        if len(props) > 64 or any(m != "apmdp" for m in methods):
+            world.letters(props)
     except KeyboardInterrupt:
         raise
     except Exception:  # each method then meets (and records) the failure itself
