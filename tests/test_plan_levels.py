@@ -205,3 +205,56 @@ def test_level0_on_a_floor_model_is_the_whole_world_solve(objective: str) -> Non
     assert solved > 0
     # Sub-problems over a small enough part of the world take the local path.
     assert ctx.local_region(2, blocks).cells.shape[0] < h.n_cells
+
+
+@pytest.mark.parametrize("objective", ["steps", "paper"])
+def test_level0_on_the_reached_states_is_the_whole_world_solve(monkeypatch, objective: str) -> None:
+    # Every level-0 sub-problem on the rooms it can move in (as on worlds over 2^20 cells):
+    # the same plans and counts as on the whole world, task for task.
+    from apmdp.bench.tasks import generate_tasks
+    from apmdp.plan import levels as module
+
+    w = worlds.get("e2")
+    tasks = [t.formula for t in generate_tasks(w, 100, seed=7).tasks]
+    tasks += ["!cell_12_2_7 U (floor_3 | room_5)", "F cell_5_5_1 & F floor_2"]
+
+    def run() -> list[tuple[object, ...]]:
+        out = []
+        for t in tasks:
+            r = plan(w, t, objective=objective)
+            s = r.stats
+            out.append((r.status, r.cells, s.backups, s.solves, s.sweeps, dict(s.sizes)))
+        return out
+
+    calls: list[int] = []
+    reached = PlanningContext.reached_rooms
+
+    def counted(self, *args):  # type: ignore[no-untyped-def]
+        got = reached(self, *args)
+        calls.append(int(got.sum()))
+        return got
+
+    ref = run()
+    monkeypatch.setattr(module, "REACHED_REGION_CELLS", 0)
+    monkeypatch.setattr(module, "REGION_SHARE", 1)  # any share of the world
+    monkeypatch.setattr(PlanningContext, "reached_rooms", counted)
+    assert run() == ref
+    assert any(calls)  # some sub-problems were solved on the rooms they can move in
+
+
+def test_block_set_models_alike_chunk_by_chunk(monkeypatch) -> None:
+    w = worlds.get("e2")
+    h = w.hierarchy
+    for level in (1, 2):
+        blocks = np.zeros(h.n_blocks(level), dtype=bool)
+        blocks[::3] = True
+        ref = PlanningContext(w).local_region(level, blocks)
+        monkeypatch.setattr(context_module, "REGION_CHUNK", 7)
+        got = PlanningContext(w).local_region(level, blocks)
+        monkeypatch.undo()
+        assert np.array_equal(got.cells, ref.cells) and np.array_equal(got.table, ref.table)
+        inside = blocks[h.block_of_cell(level)[ref.cells]]
+        succ = w.successor_table()[ref.cells[inside]]
+        assert np.array_equal(ref.cells[ref.table[inside]], succ)  # the world's moves
+        rim = np.flatnonzero(~inside)
+        assert np.array_equal(ref.table[rim], np.repeat(rim[:, None], succ.shape[1], axis=1))

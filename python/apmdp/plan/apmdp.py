@@ -89,22 +89,11 @@ def _rooms_may_complete(ctx: PlanningContext, sets: list[tuple[Guard, Guard]], s
     """
     g = ctx.hierarchy.graph(1)
     a, b = g.edges[:, 0], g.edges[:, 1]  # both ways
-
-    def near(rooms: np.ndarray) -> np.ndarray:
-        out = rooms.copy()
-        out[a[rooms[b]]] = True
-        return out
-
     onward = np.ones(g.n_blocks, dtype=bool)
     for goal, stay in reversed(sets):
-        reach = goal.any_blocks(1) & onward
-        through = stay.any_blocks(1)
-        while True:
-            grown = reach | (near(reach) & through)
-            if np.array_equal(grown, reach):
-                break
-            reach = grown
-        onward = near(reach)
+        reach = ctx.closure(1, goal.any_blocks(1) & onward, stay.any_blocks(1))
+        onward = reach.copy()
+        onward[a[reach[b]]] = True  # and the rooms next to them
     return bool(onward[int(g.block_of_cell[start])])
 
 

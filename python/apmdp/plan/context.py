@@ -76,6 +76,8 @@ MAX_GUARDS = 1024
 MAX_TABLES = 256
 #: Local states kept in the cache of block sets' local models (the latest is always kept).
 REGION_STATES = 1 << 23
+#: Cells per chunk when a block set's local model is built (bounds its temporaries).
+REGION_CHUNK = 1 << 20
 
 
 @dataclass(frozen=True)
@@ -154,14 +156,12 @@ class LocalRegion(NamedTuple):
     Attributes:
         cells: int64[k] (sorted, read-only), the world cell of every local state: the
             blocks' cells and the cells outside them one move away, in world order.
-        cell_list: ``cells`` as a list of ints (plans are mapped back through it).
         table: int32[k, n_actions] (read-only), the local successor table (a cell outside
             the blocks moves to itself).
         mdp: the table as an :class:`apmdp.MDP`.
     """
 
     cells: np.ndarray
-    cell_list: list[int]
     table: np.ndarray
     mdp: MDP
 
@@ -345,17 +345,25 @@ class PlanningContext:
         rooms = np.flatnonzero(blocks[h.ancestors(1, level)] if level > 1 else blocks)
         inside = np.sort(np.concatenate([world.room_cells(int(r)) for r in rooms]))
         succ = world.successors(inside)
-        flat = succ.reshape(-1)
-        out = ~blocks[h.block_of_cell(level)[flat]]
-        rim = np.unique(flat[out]).astype(np.int64)
+        boc = h.block_of_cell(level)
+        chunks = range(0, inside.shape[0], REGION_CHUNK)  # int64 temporaries per chunk only
+        rim_parts = [np.zeros(0, dtype=np.int64)]
+        for lo in chunks:
+            flat = succ[lo : lo + REGION_CHUNK].reshape(-1)
+            rim_parts.append(np.unique(flat[~blocks[boc[flat]]]).astype(np.int64))
+        rim = np.unique(np.concatenate(rim_parts))
         cells = np.sort(np.concatenate([inside.astype(np.int64), rim]))
         table = np.empty((cells.shape[0], succ.shape[1]), dtype=np.int32)
-        table[np.searchsorted(cells, inside)] = np.searchsorted(cells, flat).reshape(succ.shape)
+        for lo in chunks:
+            rows = succ[lo : lo + REGION_CHUNK]
+            local = np.searchsorted(cells, rows.reshape(-1)).reshape(rows.shape)
+            table[np.searchsorted(cells, inside[lo : lo + REGION_CHUNK])] = local
+        del succ
         at_rim = np.searchsorted(cells, rim)
         table[at_rim] = at_rim[:, None]
         for a in (cells, table):
             a.setflags(write=False)
-        got = LocalRegion(cells, cells.tolist(), table, MDP.from_successors(table))
+        got = LocalRegion(cells, table, MDP.from_successors(table))
         self._regions[key] = got
         states = sum(r.cells.shape[0] for r in self._regions.values())
         while states > REGION_STATES and len(self._regions) > 1:
@@ -363,6 +371,34 @@ class PlanningContext:
             states -= old.cells.shape[0]
         self.build_seconds += time.perf_counter() - t0
         return got
+
+    def closure(self, level: int, seeds: np.ndarray, through: np.ndarray) -> np.ndarray:
+        """The blocks of ``level`` reached from ``seeds`` through blocks of ``through``.
+
+        ``seeds`` (bool per block) and every block of ``through`` connected to them in
+        the block graph by blocks of ``through``; O(edges) per step of the search.
+        """
+        g = self.hierarchy.graph(level)
+        a, b = g.edges[:, 0], g.edges[:, 1]  # both ways
+        reach = seeds.copy()
+        while True:
+            near = np.zeros_like(reach)
+            near[a[reach[b]]] = True
+            new = near & through & ~reach
+            if not new.any():
+                return reach
+            reach |= new
+
+    def reached_rooms(self, start: int, stay: Guard) -> np.ndarray:
+        """Rooms holding every cell a level-0 solve from ``start`` moves on from.
+
+        The start's room and the rooms connected to it through rooms with a stay cell:
+        a stay cell reached from ``start`` through stay cells lies in one of them (from
+        the guards' blocks and the room graph, no pass over the cells).
+        """
+        seeds = np.zeros(self.hierarchy.n_blocks(1), dtype=bool)
+        seeds[int(self.hierarchy.block_of_cell(1)[start])] = True
+        return self.closure(1, seeds, stay.any_blocks(1))
 
     @property
     def cached_rooms(self) -> int:

@@ -166,9 +166,9 @@ class CellSolver:
         reach = self.solver.reach(mdp, goal_l, avoid_l, s0)
         if reach is None:
             return None
-        out = region.cell_list
-        cells_of = [start if c == k else out[c] for c in reach.states]
-        return Segment(tuple(cells_of), tuple(reach.actions))
+        states = np.asarray(reach.states, dtype=np.int64)
+        cells_of = np.where(states == k, start, cells[np.minimum(states, k - 1)])
+        return Segment(tuple(cells_of.tolist()), tuple(reach.actions))
 
     def _solved(self, sub: SubProblem, copy: bool) -> None:
         """Called after each successful solve (the slippery solver keeps its policy)."""

@@ -44,6 +44,9 @@ _MISSING = object()
 #: A level-0 sub-problem is solved on its stay blocks' local model when they hold at most
 #: this fraction (1 / REGION_SHARE) of the world's cells.
 REGION_SHARE = 4
+#: Worlds of more cells solve a level-0 sub-problem on the rooms it can move in (found on
+#: the room graph) rather than on the whole world, when they are few enough.
+REACHED_REGION_CELLS = 1 << 20
 
 
 @dataclass(frozen=True)
@@ -160,8 +163,12 @@ class LevelSolver:
         solve reaches within those blocks and one move outside: the sub-problem is solved
         on their :class:`~apmdp.plan.context.LocalRegion` (states in world order: the
         same solve as on the whole world, without a world-sized MDP or mask) when they
-        hold at most 1 / :data:`REGION_SHARE` of the world's cells; otherwise on the whole
-        world (:class:`~apmdp.plan.level0.CellSolver`).
+        hold at most 1 / :data:`REGION_SHARE` of the world's cells. On worlds of more
+        than :data:`REACHED_REGION_CELLS` cells, any other sub-problem is solved on the
+        local model of the rooms it can move in
+        (:meth:`~apmdp.plan.context.PlanningContext.reached_rooms`), when they are at
+        most that share too. Otherwise on the whole world
+        (:class:`~apmdp.plan.level0.CellSolver`).
         """
         within = stay.within if isinstance(stay, LetterGuard) else None
         if within is not None:
@@ -170,6 +177,13 @@ class LevelSolver:
             size = int(self.h.graph(wl).sizes[wm].sum())
             if inside and size * REGION_SHARE <= self.ctx.n_cells:
                 region = self.ctx.local_region(wl, wm)
+                return self.cells.solve(start, goal, stay, region=region)
+        n = self.ctx.n_cells
+        if n > REACHED_REGION_CELLS and SubProblem(0, start, goal.key, stay.key) not in self.memo:
+            # A large world: the rooms the solve can move in, when they are few enough.
+            rooms = self.ctx.reached_rooms(start, stay)
+            if int(self.h.graph(1).sizes[rooms].sum()) * REGION_SHARE <= n:
+                region = self.ctx.local_region(1, rooms)
                 return self.cells.solve(start, goal, stay, region=region)
         return self.cells.solve(start, goal, stay)
 
