@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 import warnings
 import weakref
 from collections.abc import Iterable, Mapping, Sequence
@@ -37,6 +38,10 @@ __all__ = ["Cell", "World", "check_world_size"]
 
 Cell = tuple[int, int, int]
 _MAX_CELLS = limits.WORLD_CELLS
+
+
+#: Held while a world's hierarchy is built (rare; a per-world lock would not pickle).
+_HIERARCHY_LOCK = threading.Lock()
 
 
 def check_world_size(shape: Sequence[int], what: str) -> int:
@@ -660,16 +665,19 @@ class World:
         px, py = nx + 2, ny + 2
         z0, z1 = int(lin[lo]) // layer, int(lin[hi - 1]) // layer
         za, zb = max(z0 - 1, 0), min(z1 + 1, nz - 1)
-        if self._slab is None or self._slab[:2] != (za, zb):
-            self._slab = None
+        # Read the kept slab once into a local: another thread may replace or drop
+        # self._slab meanwhile, and each call must index the grid of its own layers.
+        slab = self._slab
+        if slab is None or slab[:2] != (za, zb):
             a = int(np.searchsorted(lin, lin.dtype.type(za * layer)))
             b = n if zb == nz - 1 else int(np.searchsorted(lin, lin.dtype.type((zb + 1) * layer)))
             grid = np.full((zb - za + 3) * px * py, -1, dtype=np.int32)
             for c in range(a, b, 1 << 20):
                 d = min(c + (1 << 20), b)
                 grid[self._slab_index(c, d, za)] = np.arange(c, d, dtype=np.int32)
-            self._slab = (za, zb, grid)
-        grid = self._slab[2]
+            slab = (za, zb, grid)
+            self._slab = slab
+        grid = slab[2]
         offsets = np.array([dx + dy * px + dz * px * py for dx, dy, dz in DELTAS.tolist()])
         target = grid[self._slab_index(lo, hi, za)[:, None] + offsets[None, :]]
         out = np.where(target >= 0, target, np.arange(lo, hi, dtype=np.int32)[:, None])
@@ -805,27 +813,35 @@ class World:
         Built on first use and kept; :meth:`room_graph`, :meth:`floor_graph` and
         :meth:`level` are views of it.
         """
-        if self._hierarchy is None:
-            # The hierarchy reads the moves in chunks (World._successor_rows: slices of the
-            # successor table when it is built, else from a few z-layers at a time, so the
-            # block graphs need no world-sized table), through a weak reference: whoever
-            # keeps the hierarchy (a planner's cache) does not keep the world alive.
-            rows = weakref.WeakMethod(self._successor_rows)
-
-            def moves(lo: int, hi: int) -> np.ndarray:
-                method = rows()
-                if method is None:
-                    raise WorldError("the world of this hierarchy is gone")
-                return method(lo, hi)
-
-            self._hierarchy = Hierarchy(
-                moves,
-                [
-                    (self._rooms, self._room_index, self._room_sizes),
-                    (self._floors, self._floor_index, self._floor_sizes),
-                ],
-            )
+        if self._hierarchy is not None:
+            return self._hierarchy
+        with _HIERARCHY_LOCK:  # two threads asking at once build it once
+            if self._hierarchy is None:
+                self._hierarchy = self._build_hierarchy()
         return self._hierarchy
+
+    def _build_hierarchy(self) -> Hierarchy:
+        """The hierarchy, reading the moves in chunks through a weak reference.
+
+        World._successor_rows gives slices of the successor table when it is built, else
+        reads a few z-layers at a time, so the block graphs need no world-sized table;
+        whoever keeps the hierarchy (a planner's cache) does not keep the world alive.
+        """
+        rows = weakref.WeakMethod(self._successor_rows)
+
+        def moves(lo: int, hi: int) -> np.ndarray:
+            method = rows()
+            if method is None:
+                raise WorldError("the world of this hierarchy is gone")
+            return method(lo, hi)
+
+        return Hierarchy(
+            moves,
+            [
+                (self._rooms, self._room_index, self._room_sizes),
+                (self._floors, self._floor_index, self._floor_sizes),
+            ],
+        )
 
     def room_graph(self) -> BlockGraph:
         """Adjacency of rooms (horizontal neighbours and vertical openings), cached."""
