@@ -188,8 +188,8 @@ def _check(world: World, result: PlanResult, task: Task, start_state: int | None
     reason = replay(world, result)
     if reason:
         raise PlanCheckError(f"{result.stats.method} plan failed the replay: {reason}")
-    cells = [world.index_of(c) for c in result.cells]
-    q = task.run(cells) if start_state is None else task.run(cells[1:], int(start_state))
+    cells = np.array([world.index_of(c) for c in result.cells], dtype=np.int64)
+    q = task._run(cells, task.q0) if start_state is None else task._run(cells[1:], start_state)
     if q != task.accepting:
         raise PlanCheckError(
             f"{result.stats.method} plan does not drive the automaton to its accepting state"

@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from apmdp.env.world import World
-from apmdp.errors import InvalidArgumentError
+from apmdp.errors import CellError, InvalidArgumentError
 from apmdp.limits import format_value
 from apmdp.ltl import (
     DEFAULT_MAX_STATES,
@@ -90,18 +90,60 @@ class Task:
         """int32 letter ids of some free cells (shaped like ``cells``), no world-sized array.
 
         Args:
-            cells: free-cell indices.
+            cells: free-cell indices: an int, or an array-like of ints (no bool, no float:
+                never rounded), each in ``0..world.n_cells-1``.
 
         Returns:
             ``letter_of_cell[cells]``, read from the world's letter layout on large worlds.
+
+        Raises:
+            CellError: a value is not an int, or not a free-cell index of the world.
         """
-        idx = np.asarray(cells, dtype=np.int64)
+        return self._letters_at(self._cell_indices(cells))
+
+    def _cell_index(self, cell: object) -> int:
+        """``cell`` as a free-cell index of the world, or a :class:`CellError` naming it."""
+        if type(cell) is int and 0 <= cell < self.world.n_cells:  # the common case, cheaply
+            return cell
+        if not _is_index(cell) or not 0 <= cell < self.world.n_cells:  # type: ignore[operator]
+            raise CellError(
+                f"cell is {format_value(cell)}, expected a free-cell index of the world "
+                f"{format_value(self.world.name)} (an int in 0..{self.world.n_cells - 1}; "
+                "world.index_of(cell) is the index of a cell (x, y, z))"
+            )
+        return int(cell)  # type: ignore[call-overload]
+
+    def _cell_indices(self, cells: object) -> npt.NDArray[np.int64]:
+        """``cells`` as an int64 array of free-cell indices, or a :class:`CellError`."""
+        if isinstance(cells, np.ndarray) and cells.dtype.kind in "iu":
+            arr = cells
+        else:
+            raw = np.asarray(cells, dtype=object)  # a ragged sequence has lists in it
+            bad = next((v for v in raw.flat if not _is_index(v)), raw)
+            if bad is not raw:
+                raise CellError(
+                    f"cells has {format_value(bad)}, expected free-cell indices (ints, no "
+                    f"bool or float) of the world {format_value(self.world.name)}"
+                )
+            arr = raw.astype(np.int64)
+        n = self.world.n_cells
+        if arr.size and (int(arr.min()) < 0 or int(arr.max()) >= n):
+            flat = arr.reshape(-1)
+            bad_index = int(flat[np.flatnonzero((flat < 0) | (flat >= n))[0]])
+            raise CellError(
+                f"cell index {format_value(bad_index)} is not a free-cell index of the world "
+                f"{format_value(self.world.name)} (an int in 0..{n - 1})"
+            )
+        return arr.astype(np.int64, copy=False)
+
+    def _letters_at(self, idx: npt.NDArray[np.int64] | int) -> _Array:
+        """:meth:`letters_at` of indices already checked (the planners' own)."""
         if self._letter_of_cell is not None or self.world.n_cells <= KEPT_CELLS:
             return self.letter_of_cell[idx]
         layout = layout_of(self.world, self.propositions)
         if layout is None:
             return self.letter_of_cell[idx]
-        return layout.letter_of(idx, self.world.room_index)
+        return layout.letter_of(np.asarray(idx), self.world.room_index)
 
     @property
     def text(self) -> str:
@@ -134,8 +176,13 @@ class Task:
 
         Returns:
             The next state.
+
+        Raises:
+            CellError: ``cell`` is not an int free-cell index of the world.
+            InvalidArgumentError: ``q`` is not a state of the task.
         """
-        return int(self.delta[self.q0 if q is None else q, self.letters_at(cell)])
+        state = self.q0 if q is None else self.check_state(q, "q")
+        return int(self.delta[state, self._letters_at(self._cell_index(cell))])
 
     def run(self, cells: list[int], q: int | None = None) -> int:
         """The state after reading the letters of ``cells`` (free-cell indices) from ``q``.
@@ -146,9 +193,17 @@ class Task:
 
         Returns:
             The state after the last (``q`` itself for no cells).
+
+        Raises:
+            CellError: a cell is not an int free-cell index of the world.
+            InvalidArgumentError: ``q`` is not a state of the task.
         """
-        state = self.q0 if q is None else q
-        for letter in self.letters_at(np.asarray(cells, dtype=np.int64)).tolist():
+        state = self.q0 if q is None else self.check_state(q, "q")
+        return self._run(self._cell_indices(cells), state)
+
+    def _run(self, cells: npt.NDArray[np.int64], state: int) -> int:
+        """:meth:`run` of indices and a state already checked."""
+        for letter in self._letters_at(cells).tolist():
             state = int(self.delta[state, letter])
         return state
 
@@ -158,8 +213,7 @@ class Task:
         Raises:
             InvalidArgumentError: it is not an int in ``[0, n_states)``.
         """
-        ok = isinstance(state, (int, np.integer)) and not isinstance(state, (bool, np.bool_))
-        if not ok or not 0 <= state < self.n_states:  # type: ignore[operator]
+        if not _is_index(state) or not 0 <= state < self.n_states:  # type: ignore[operator]
             raise InvalidArgumentError(
                 f"{what} is {format_value(state)}, expected an automaton state of the task "
                 f"{format_value(self.text)} (an int in 0..{self.n_states - 1})"
@@ -203,11 +257,20 @@ class Task:
 
         Returns:
             The task with ``q0`` the added state.
+
+        Raises:
+            InvalidArgumentError: ``state`` is not a state of this task.
         """
+        state = self.check_state(state, "state")
         row = np.full((1, self.delta.shape[1]), state, dtype=np.int32)
         delta = np.vstack([self.delta, row])
         delta.flags.writeable = False
         return replace(self, delta=delta, q0=self.n_states)
+
+
+def _is_index(value: object) -> bool:
+    """Whether ``value`` is an int (Python or numpy), not a bool."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
 #: What :func:`build_task` (and :func:`apmdp.plan`) accept as a task.
