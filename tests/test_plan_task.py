@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -91,3 +92,34 @@ def test_good_cells_and_states_read_as_before(e1: World, task: Task) -> None:
     assert task.run([], q) == q
     started = task.started_at(np.int64(q))
     assert started.q0 == task.n_states and started.q_after(cells[2]) == q
+
+
+# -- #6: a Task on another world ------------------------------------------------------------
+def test_a_task_on_a_world_with_its_letters_is_a_copy_bound_to_that_world(
+    e1: World, task: Task, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    e1.save(tmp_path / "e1.json")
+    again = World.load(tmp_path / "e1.json")
+
+    def world_sized(*args: object, **kwargs: object) -> None:
+        raise AssertionError("for_world compared the labelling of every cell")
+
+    with monkeypatch.context() as m:
+        m.setattr(World, "letters", world_sized)
+        m.setattr(Task, "letter_of_cell", property(world_sized))
+        bound = apmdp.task(again, task)
+        assert apmdp.task(again, task) is bound  # remembered while in use
+    assert bound is not task and bound.world is again and task.world is e1
+    assert bound.delta is task.delta and bound.letters == task.letters
+    assert apmdp.task(e1, task) is task and apmdp.task(e1, bound).world is e1
+    for method in ("apmdp", "pmdp"):
+        res = apmdp.plan(again, task, method=method)
+        assert res.task is bound and res.task.world is again
+        assert res.cells == apmdp.plan(e1, task, method=method).cells
+        started = apmdp.plan(again, task, start_state=task.q0, method=method)
+        assert started.task is bound and started.check is not None and started.check.ok
+    # a world with other letters is refused, in O(rooms) too
+    with monkeypatch.context() as m:
+        m.setattr(World, "letters", world_sized)
+        with pytest.raises(InvalidArgumentError, match=r"built for the world 'e1'.*'e2'"):
+            apmdp.task(worlds.get("e2"), task)

@@ -15,6 +15,7 @@ re-plans, a benchmark's repeats) is parsed and translated once.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -49,7 +50,7 @@ class Task:
         automaton: the planning automaton (over the world's letters when built from a
             formula; an automaton given over another alphabet keeps it, and ``delta`` is
             re-indexed onto the world's letters).
-        world: the world it was built for.
+        world: the world it was built for (or bound to, by :meth:`for_world`).
         propositions: the task's propositions, sorted.
         letters: the world's letters over ``propositions`` (``delta``'s columns).
         delta: int32[n_states, n_letters], ``q' = delta[q, letter]`` (read-only).
@@ -69,6 +70,10 @@ class Task:
     rejecting: int | None
     #: The labelling array, kept once built on worlds of at most ``KEPT_CELLS`` cells.
     _letter_of_cell: _Array | None = field(default=None, init=False, repr=False, compare=False)
+    #: Its copies bound to other worlds (:meth:`for_world`), by ``id(world)``, held weakly.
+    _bound: weakref.WeakValueDictionary[int, Task] = field(
+        default_factory=weakref.WeakValueDictionary, init=False, repr=False, compare=False
+    )
 
     @property
     def letter_of_cell(self) -> _Array:
@@ -221,28 +226,60 @@ class Task:
         return int(state)  # type: ignore[call-overload]
 
     def for_world(self, world: World) -> Task:
-        """This task, checked to fit ``world``: its letters must be the world's.
+        """This task for ``world``: itself on its own world, else a copy bound to ``world``.
+
+        A task fits another world when that world's letter layout over the task's
+        propositions (``world.letter_layout``) is its own world's: the same letters in the
+        same order, the same letter in every room and at every cell named on its own (a
+        world loaded again from its file, a copy). The comparison is O(rooms), without a
+        pass over the cells (past :data:`~apmdp.plan.letters.MAX_LAYOUT_PROPS`
+        propositions, where there is no layout, the two labellings are compared). The task
+        returned is then a copy bound to ``world``: its ``world`` is the world planned on,
+        and every cell's letter is read from that world. The copy is remembered (weakly,
+        while it is in use: ``result.task`` of a plan holds it), so planning it many times
+        on the other world reuses one copy.
 
         Args:
             world: the world to plan in.
 
         Returns:
-            ``self`` (for its own world, or a world whose cells have the same letters).
+            ``self`` for its own world, else the copy bound to ``world``.
 
         Raises:
             InvalidArgumentError: the task was built for a world with other letters.
         """
         if world is self.world:
             return self
-        if all(p in world.propositions for p in self.propositions):
-            letters, letter_of_cell = world.letters(self.propositions)
-            same = tuple(letters) == self.letters
-            if same and np.array_equal(letter_of_cell, self.letter_of_cell):
-                return self
-        raise InvalidArgumentError(
-            f"the task {format_value(self.text)} was built for the world "
-            f"{format_value(self.world.name)}, whose cells have other letters than those of "
-            f"{format_value(world.name)}: build it for this world with apmdp.task(world, ...)"
+        bound = self._bound.get(id(world))
+        if bound is not None and bound.world is world:
+            return bound
+        if not self._fits(world):
+            raise InvalidArgumentError(
+                f"the task {format_value(self.text)} was built for the world "
+                f"{format_value(self.world.name)}, whose cells have other letters than those "
+                f"of {format_value(world.name)}: build it for this world with "
+                "apmdp.task(world, ...)"
+            )
+        bound = replace(self, world=world)
+        self._bound[id(world)] = bound
+        return bound
+
+    def _fits(self, world: World) -> bool:
+        """Whether ``world``'s cells have the letters of this task's world (see for_world)."""
+        props = self.propositions
+        if not all(p in world.propositions for p in props):
+            return False
+        mine, theirs = layout_of(self.world, props), layout_of(world, props)
+        if mine is not None and theirs is not None:
+            return (
+                theirs.letters == self.letters
+                and np.array_equal(theirs.room_letter, mine.room_letter)
+                and np.array_equal(theirs.cells, mine.cells)
+                and np.array_equal(theirs.cell_letters, mine.cell_letters)
+            )
+        letters, letter_of_cell = world.letters(props)
+        return tuple(letters) == self.letters and np.array_equal(
+            letter_of_cell, self.letter_of_cell
         )
 
     def started_at(self, state: int) -> Task:
@@ -298,8 +335,9 @@ def build_task(
     """Build a task for ``world`` once, to plan it many times (``apmdp.task``).
 
     An automaton built over another alphabet (for instance every subset of its
-    propositions) is re-indexed onto the world's letters. A :class:`Task` is checked to fit
-    the world and returned as it is.
+    propositions) is re-indexed onto the world's letters. A :class:`Task` is returned as it
+    is for its own world, and bound to another world whose letters fit
+    (:meth:`Task.for_world`).
 
     Args:
         world: the world to plan in.
