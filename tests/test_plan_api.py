@@ -164,6 +164,27 @@ def test_check_rejects_tampered_plans(e1) -> None:
     assert not check(e1, res, "F (room_5 & F room_9) & G !room_9")
 
 
+@pytest.mark.parametrize("from_state", [False, True])
+def test_check_ties_the_plan_to_the_requested_start(e1, monkeypatch, from_state: bool) -> None:
+    """A valid plan from another cell than the requested start fails plan()'s check."""
+    from apmdp.plan import api
+
+    task = apmdp.task(e1, "F (room_5 & F room_9)")
+    elsewhere = (2, 1, 1)
+    q = task.q_after(e1.index_of(elsewhere)) if from_state else None
+    real = api._plan
+
+    def planned_elsewhere(world, data, start, start_cell, *rest):  # type: ignore[no-untyped-def]
+        return real(world, data, world.index_of(elsewhere), elsewhere, *rest)
+
+    monkeypatch.setattr(api, "_plan", planned_elsewhere)
+    unchecked = apmdp.plan(e1, task, start=(1, 1, 1), start_state=q, check_plan=False)
+    assert unchecked.solved and unchecked.cells[0] == elsewhere and unchecked.check is None
+    match = r"starts at \(2, 1, 1\), not at the requested start \(1, 1, 1\)"
+    with pytest.raises(errors.PlanCheckError, match=match):
+        apmdp.plan(e1, task, start=(1, 1, 1), start_state=q)
+
+
 # ---------------------------------------------------------------- the paper's examples
 
 

@@ -2,9 +2,15 @@
 
 ``apmdp.plan(world, task, method=...)`` is the entry point: this package is callable, so
 ``apmdp.plan(...)`` and ``apmdp.plan.plan(...)`` are the same function, while
-``apmdp.plan.check``, ``apmdp.plan.PlanResult``, ... stay reachable as attributes. Every
-plan it returns has passed :func:`check`, an independent replay of the moves with the
-formula evaluated on the stutter trace; its report is ``result.check``.
+``apmdp.plan.check``, ``apmdp.plan.PlanResult``, ... stay reachable as attributes. With
+``check_plan=True`` (the default) every solved plan it returns has passed an independent
+check, reported in ``result.check``: the plan starts at the requested start, its moves
+replay by the rule of ``World.step``, and the formula holds on its stutter trace
+(:func:`check`). A plan from an automaton state (``start_state=q``: for what is left of
+the task there) and a task given as an automaton without a formula are checked by the
+replay and by running the task's automaton (from ``q``) on the plan's letters to its
+accepting state instead. With ``check_plan=False`` nothing is checked and
+``result.check`` is ``None``.
 
 A :class:`Task` (``apmdp.task(world, text)``) is a task built once for a world: plan it
 many times, or from an automaton state (``plan(world, task, start=..., start_state=q)``).

@@ -13,6 +13,7 @@ from apmdp.errors import (
     PlanCheckError,
     UnsupportedTaskError,
 )
+from apmdp.limits import format_value
 from apmdp.ltl import DEFAULT_MAX_STATES, DEFAULT_TIME_LIMIT, Formula
 from apmdp.mdp import MDP
 from apmdp.plan.apmdp import ApmdpPlan, plan_apmdp
@@ -80,7 +81,8 @@ def plan(
             has been read (default: the task's initial state followed by the start cell's
             letter). A plan from ``(start, start_state)`` is a plan for what is left of the
             task there (the drone re-plans so after a slip); it is checked by replaying it
-            and running the automaton from ``start_state`` to acceptance.
+            from ``start`` and running the automaton from ``start_state`` to acceptance
+            (not the formula, which needs what led to ``start_state``).
         slip: the slip probability (default: the world's own; 0: deterministic). With
             ``slip > 0`` P-MDP returns a policy over the product and the plan is its most
             likely execution; AP-MDP solves every sub-problem at level 0 on the slippery
@@ -100,8 +102,10 @@ def plan(
             rather than report a wrong ``infeasible``.
         max_plan_steps: step cap of extracted plans; default: 100 with ``"paper"`` (the
             reference's), the number of states otherwise.
-        check_plan: run the independent check on the plan (default); its report is
-            ``result.check``.
+        check_plan: run the independent check on a solved plan (default): it starts at
+            ``start``, its moves replay, and the formula holds on its trace (the
+            automaton's run with ``start_state``); its report is ``result.check``
+            (``None`` when not checked).
         max_states: the automaton translation's state budget (text and Formula tasks).
         time_limit: the automaton translation's time budget in seconds (``None``: none).
             Past either budget the result has status ``budget`` (and no ``task``) and its
@@ -153,8 +157,9 @@ def plan(
         )
         return PlanResult(status, [start_cell], [], [], built, stats, task_text=_text_of(task))
     planned = built
-    if start_state is not None:
-        planned = built.started_at(built.check_state(start_state))
+    q_start = None if start_state is None else built.check_state(start_state)
+    if q_start is not None:
+        planned = built.started_at(q_start)
     stats.add_time("automaton", time.perf_counter() - t0)
     stats.sizes["automaton_states"] = built.n_states
     stats.sizes["letters"] = int(built.delta.shape[1])
@@ -164,20 +169,38 @@ def plan(
     stats.length = result.length
     if options.check_plan and result.status is PlanStatus.SOLVED:
         t1 = time.perf_counter()
-        result.check = _check(world, result, built, start_state)
+        result.check = _check(world, result, built, start_cell, q_start)
         stats.add_time("check", time.perf_counter() - t1)
     stats.seconds["total"] = time.perf_counter() - t_start
     return result
 
 
-def _check(world: World, result: PlanResult, task: Task, start_state: int | None) -> CheckReport:
+def _check(
+    world: World,
+    result: PlanResult,
+    task: Task,
+    start_cell: tuple[int, int, int],
+    start_state: int | None,
+) -> CheckReport:
     """The independent check of a solved plan; a failure is a bug and raises.
 
-    With the task's formula and no ``start_state``: the replay and the formula on the
-    trace (:func:`apmdp.plan.check`). Otherwise (an automaton without a formula, or a plan
-    for what is left of the task at ``start_state``): the replay and the automaton run on
-    the trace's letters to its accepting state.
+    Always: the plan starts at the requested start cell (``result.cells[0]``), and its
+    moves replay to its cells by the rule of ``World.step`` (:func:`apmdp.plan.check`).
+    Then, with the task's formula and no ``start_state``: the formula holds on the plan's
+    trace (the world's own labels, the lasso evaluator). With an automaton without a
+    formula: the task's automaton, run from its initial state on the letters of every
+    cell of the plan, ends in its accepting state. With ``start_state`` (a plan for what
+    is left of the task there): the automaton, run from ``start_state`` on the letters of
+    the cells after the start cell, ends in its accepting state; what led to
+    ``start_state`` (the cells before the start) is the caller's, and not checked, nor is
+    the formula, which needs that history.
     """
+    cells0 = result.cells[0] if result.cells else None
+    if cells0 is None or tuple(int(v) for v in cells0) != tuple(start_cell):
+        raise PlanCheckError(
+            f"{result.stats.method} plan starts at {format_value(cells0)}, not at the "
+            f"requested start {format_value(start_cell)}"
+        )
     if task.formula is not None and start_state is None:
         report = check(world, result, task.formula)
         if not report.ok:
