@@ -123,3 +123,32 @@ def test_a_task_on_a_world_with_its_letters_is_a_copy_bound_to_that_world(
         m.setattr(World, "letters", world_sized)
         with pytest.raises(InvalidArgumentError, match=r"built for the world 'e1'.*'e2'"):
             apmdp.task(worlds.get("e2"), task)
+
+
+# -- #10: one way to build a task -------------------------------------------------------------
+def test_build_task_has_no_alias_and_the_cli_automaton_is_the_tasks(
+    e1: World, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from apmdp import ltl
+    from apmdp.cli_plan import task_automaton
+    from apmdp.plan import task as task_module
+
+    assert not hasattr(task_module, "prepare_task") and "prepare_task" not in task_module.__all__
+    text = "F (room_5 & F room_9) & G !room_2"
+    f = ltl.parse(text)
+    expected = ltl.to_automaton(f, e1.letters(sorted(f.propositions))[0])
+
+    def world_sized(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the automaton read the letter of every cell")
+
+    monkeypatch.setattr(World, "letters", world_sized)
+    for given in (text, f):
+        aut = task_automaton(e1, given)
+        assert list(aut.edges()) == list(expected.edges()) and aut.n_letters == expected.n_letters
+        assert (aut.initial, aut.accepting, aut.rejecting) == (
+            expected.initial,
+            expected.accepting,
+            expected.rejecting,
+        )
+    every = task_automaton(None, text)
+    assert every.n_letters == 2 ** len(f.propositions)

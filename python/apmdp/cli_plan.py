@@ -329,6 +329,9 @@ def task_automaton(
 ) -> PlanningAutomaton:
     """The planning automaton of a formula over the world's letters.
 
+    With a world, the automaton of the task :func:`apmdp.task` builds (its letters read
+    from the world's letter layout, no world-sized array).
+
     Args:
         world: The world, or None for every set of the formula's propositions.
         formula: The task (a formula, or LTL text).
@@ -336,22 +339,18 @@ def task_automaton(
         time_limit: Its time budget in seconds (default: ``DEFAULT_TIME_LIMIT``).
 
     Raises:
+        UnknownPropositionError: The formula names a proposition the world lacks.
         AutomatonTooLargeError: Past a budget (``--max-states``, ``--time-limit``).
     """
     from apmdp import ltl
+    from apmdp.plan.task import build_task
 
     f = ltl.parse(formula) if isinstance(formula, str) else formula
-    letters = None
+    states = ltl.DEFAULT_MAX_STATES if max_states is None else max_states
+    seconds = ltl.DEFAULT_TIME_LIMIT if time_limit is None else time_limit
     if world is not None:
-        props = sorted(f.propositions)
-        world.check_propositions(props)
-        letters, _ = world.letters(props)
-    return ltl.to_automaton(
-        f,
-        letters,
-        max_states=ltl.DEFAULT_MAX_STATES if max_states is None else max_states,
-        time_limit=ltl.DEFAULT_TIME_LIMIT if time_limit is None else time_limit,
-    )
+        return build_task(world, f, max_states=states, time_limit=seconds).automaton
+    return ltl.to_automaton(f, None, max_states=states, time_limit=seconds)
 
 
 def _positive_int(text: str) -> int:

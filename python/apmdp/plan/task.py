@@ -36,7 +36,7 @@ from apmdp.ltl.automaton import check_max_states
 from apmdp.ltl.budget import Deadline, running
 from apmdp.plan.letters import KEPT_CELLS, layout_of
 
-__all__ = ["Task", "TaskSpec", "build_task", "check_world", "prepare_task"]
+__all__ = ["Task", "TaskSpec", "build_task", "check_world"]
 
 _Array = npt.NDArray[np.int32]
 
@@ -363,11 +363,6 @@ def build_task(
     deadline = Deadline.after(time_limit)
     with running(deadline):
         return _build(world, task, max_states, deadline)
-
-
-#: The name :func:`build_task` had before it was public (``benches/task_phases.py`` times
-#: it under this name).
-prepare_task = build_task
 
 
 def _letters(world: World, props: list[str]) -> list[frozenset[str]]:
