@@ -258,3 +258,19 @@ def test_block_set_models_alike_chunk_by_chunk(monkeypatch) -> None:
         assert np.array_equal(ref.cells[ref.table[inside]], succ)  # the world's moves
         rim = np.flatnonzero(~inside)
         assert np.array_equal(ref.table[rim], np.repeat(rim[:, None], succ.shape[1], axis=1))
+
+
+def test_block_set_models_read_by_runs_without_the_table(monkeypatch) -> None:
+    # A floor is one run of cells: its moves come from the world's grid of a few layers,
+    # the same rows as the successor table's.
+    monkeypatch.setattr(context_module, "RUN_CELLS", 4)
+    monkeypatch.setattr(context_module, "REGION_CHUNK", 5)
+    fresh, ref = grid(3, 3, 3, 4), grid(3, 3, 3, 4)
+    ref.successor_table()
+    h = fresh.hierarchy
+    for level in (1, 2):
+        blocks = np.zeros(h.n_blocks(level), dtype=bool)
+        blocks[1::2] = True
+        a = PlanningContext(fresh).local_region(level, blocks)
+        b = PlanningContext(ref).local_region(level, blocks)
+        assert np.array_equal(a.cells, b.cells) and np.array_equal(a.table, b.table)

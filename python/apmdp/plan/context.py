@@ -29,6 +29,7 @@ import weakref
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
+from itertools import pairwise
 from typing import NamedTuple
 
 import numpy as np
@@ -78,6 +79,29 @@ MAX_TABLES = 256
 REGION_STATES = 1 << 23
 #: Cells per chunk when a block set's local model is built (bounds its temporaries).
 REGION_CHUNK = 1 << 20
+#: Runs of consecutive cells at least this long (on average) are read run by run.
+RUN_CELLS = 1 << 12
+
+
+def _successor_rows(world: World, cells: np.ndarray) -> np.ndarray:
+    """``world.successors(cells)`` (sorted cells), read run by run when the runs are long.
+
+    A floor's cells are one run of consecutive indices: its rows come from the world's
+    grid of the few layers around them (``World._successor_rows``, as the block graphs
+    read them), about ten times faster than one search per cell and move.
+    """
+    m = cells.shape[0]
+    starts = np.flatnonzero(np.diff(cells) != 1) + 1
+    if m == 0 or m < RUN_CELLS * (starts.shape[0] + 1):
+        return world.successors(cells)
+    out = np.empty((m, 6), dtype=np.int32)
+    bounds = np.concatenate([[0], starts, [m]]).tolist()
+    for i, j in pairwise(bounds):
+        first = int(cells[i])
+        for lo in range(i, j, REGION_CHUNK):
+            hi = min(lo + REGION_CHUNK, j)
+            out[lo:hi] = world._successor_rows(first + lo - i, first + hi - i)
+    return out
 
 
 @dataclass(frozen=True)
@@ -344,7 +368,7 @@ class PlanningContext:
         h = self.hierarchy
         rooms = np.flatnonzero(blocks[h.ancestors(1, level)] if level > 1 else blocks)
         inside = np.sort(np.concatenate([world.room_cells(int(r)) for r in rooms]))
-        succ = world.successors(inside)
+        succ = _successor_rows(world, inside)
         boc = h.block_of_cell(level)
         chunks = range(0, inside.shape[0], REGION_CHUNK)  # int64 temporaries per chunk only
         rim_parts = [np.zeros(0, dtype=np.int64)]
