@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
+from itertools import pairwise
 
 import numpy as np
 
@@ -16,7 +17,7 @@ def test_successor_rows_from_many_threads_equal_the_table() -> None:
     world = worlds.grid(4, 4, 6, 6)  # a fresh world: its table is not built
     n = world.n_cells
     bounds = np.linspace(0, n, 13, dtype=int)
-    chunks = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)] * 8
+    chunks = [(int(a), int(b)) for a, b in pairwise(bounds)] * 8
     with ThreadPoolExecutor(max_workers=8) as pool:
         rows = list(pool.map(lambda c: world._successor_rows(*c), chunks))
     for (lo, hi), got in zip(chunks, rows, strict=True):
