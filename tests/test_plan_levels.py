@@ -274,3 +274,21 @@ def test_block_set_models_read_by_runs_without_the_table(monkeypatch) -> None:
         a = PlanningContext(fresh).local_region(level, blocks)
         b = PlanningContext(ref).local_region(level, blocks)
         assert np.array_equal(a.cells, b.cells) and np.array_equal(a.table, b.table)
+
+
+def test_slippery_plan_after_a_hand_off_repair_keeps_the_policy_it_was_solved_with() -> None:
+    # The first edge's sub-goal (room 4 or 6) is reached in room 6 first, where
+    # "!(room_2 | room_5) U room_3" cannot go on: the repair restricts edge 0's goal. The
+    # policy is looked up with the guards each edge was solved with (it was None before).
+    e1 = worlds.get("e1")
+    task = "F ((room_4 | room_6) & (!(room_2 | room_5) U room_3))"
+    result = plan(e1, task, slip=0.1)
+    assert result.solved
+    assert any("hand-off repair" in f for f in result.stats.fallbacks)
+    assert isinstance(result.policy, dict)
+    assert result.task is not None
+    for k, action in enumerate(result.actions):
+        q = result.automaton_states[k]
+        cell = e1.index_of(result.cells[k])
+        # The plan is the policy's most likely execution: its action at every step.
+        assert e1.step(result.cells[k], result.policy[q][cell]) == result.cells[k + 1], (k, action)

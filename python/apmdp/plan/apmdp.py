@@ -21,6 +21,7 @@ from itertools import pairwise
 import numpy as np
 
 from apmdp.env.world import World
+from apmdp.errors import PlanCheckError
 from apmdp.mdp import MDP
 from apmdp.plan.context import PlanningContext, context_of
 from apmdp.plan.decompose import simple_paths
@@ -61,16 +62,27 @@ def _policy(
     levels: SlipperySolver,
     path: tuple[int, ...],
     seg: Segment,
-    edge_sets: dict[tuple[int, int], tuple[Guard, Guard]],
-) -> dict[int, list[int]] | None:
-    """Per automaton state of the path, the level-0 sub-policy it follows (slip > 0)."""
+    solved: list[tuple[Guard, Guard]],
+) -> dict[int, list[int]]:
+    """Per automaton state of the path, the level-0 sub-policy it follows (slip > 0).
+
+    ``solved[i]`` are the guards edge i was solved with (after a hand-off repair, its goal
+    restricted to the cells from which the rest of the path can be completed), so each
+    lookup finds the very solve whose plan the segment holds.
+
+    Raises:
+        PlanCheckError: a solved edge has no policy (a bug in apmdp: a solved plan is
+            never returned without the policy it was extracted from).
+    """
     out: dict[int, list[int]] = {}
     at = 0
-    for q, q2 in pairwise(path):
-        goal, stay = edge_sets[(q, q2)]
+    for (q, q2), (goal, stay) in zip(pairwise(path), solved, strict=True):
         pol = levels.policy_of(seg.cells[at], goal, stay)
         if pol is None:
-            return None
+            raise PlanCheckError(
+                f"AP-MDP's plan on path {list(path)} has no policy for edge {q} -> {q2} "
+                f"from cell index {seg.cells[at]}"
+            )
         out[q] = pol.tolist()
         at += 1
         while not goal.has(seg.cells[at]):
@@ -200,15 +212,17 @@ def plan_apmdp(
 
     def follow(
         path: tuple[int, ...], allowed: list[np.ndarray] | None
-    ) -> tuple[Segment, list[int], list[int], int | None]:
+    ) -> tuple[Segment, list[int], list[int], int | None, list[tuple[Guard, Guard]]]:
         """Greedy concatenation along ``path``; ``allowed[i]`` restricts edge i's goal.
 
-        Returns the plan so far, its automaton states, the levels used and the index of
-        the edge that failed (``None``: the path was followed to its end).
+        Returns the plan so far, its automaton states, the levels used, the index of
+        the edge that failed (``None``: the path was followed to its end) and the guards
+        each edge was solved with.
         """
         seg = Segment((start,), ())
         states = [q_init]
         used: list[int] = []
+        solved: list[tuple[Guard, Guard]] = []
         for i, (q, q2) in enumerate(pairwise(path)):
             goal, stay = masks(q, q2)
             if allowed is None:
@@ -228,14 +242,15 @@ def plan_apmdp(
                 part = levels.reach(lvl, seg.end, goal, stay)
             used.append(lvl)
             if part is None:
-                return seg, states, used, i
+                return seg, states, used, i, solved
+            solved.append((goal, stay))
             seg = seg + part
             states.extend([q] * (len(part.cells) - 2) + [q2])
-        return seg, states, used, None
+        return seg, states, used, None, solved
 
     best: ApmdpPlan | None = None
     for path in found.paths:
-        seg, states, used, failed = follow(path, None)
+        seg, states, used, failed, solved = follow(path, None)
         status = PathStatus.SOLVED if failed is None else PathStatus.FAILED
         if failed is not None and failed > 0:
             # A sub-goal was reached where the next one is unreachable: repair the
@@ -248,13 +263,13 @@ def plan_apmdp(
                 stats.fallbacks.append(
                     f"hand-off repair on path {list(path)} (failed at edge {failed})"
                 )
-                seg, states, used, failed = follow(path, allowed[1:])
+                seg, states, used, failed, solved = follow(path, allowed[1:])
                 if failed is None:
                     status = PathStatus.REPAIRED
         length = None if failed is not None else len(seg.actions)
         stats.paths.append(PathOutcome(list(path), used, status, length, failed))
         if length is not None and (best is None or length < len(best.actions)):
-            policy = None if slippery is None else _policy(slippery, path, seg, edge_sets)
+            policy = None if slippery is None else _policy(slippery, path, seg, solved)
             best = ApmdpPlan(seg.cells, seg.actions, tuple(states), policy)
     stats.sizes["subproblems"] = len(memo)
     built = ctx.build_seconds - built_before
