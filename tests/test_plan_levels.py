@@ -292,3 +292,25 @@ def test_slippery_plan_after_a_hand_off_repair_keeps_the_policy_it_was_solved_wi
         cell = e1.index_of(result.cells[k])
         # The plan is the policy's most likely execution: its action at every step.
         assert e1.step(result.cells[k], result.policy[q][cell]) == result.cells[k + 1], (k, action)
+
+
+def test_corridor_refinement_keeps_a_letter_guard_restricted_to_its_blocks(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # The corridor "reach the goal through the plan's blocks" is the stay letters inside
+    # those blocks, answered per block: no mask over the world is built for it.
+    from apmdp.plan.guards import LetterGuard
+
+    seen: list[object] = []
+    below = LevelSolver.below
+
+    def spy(self: LevelSolver, level: int, start: int, goal: object, stay: object) -> object:
+        seen.append(stay)
+        return below(self, level, start, goal, stay)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(LevelSolver, "below", spy)
+    e2 = worlds.get("e2")
+    corridor = plan(e2, "F (room_21 & F floor_4)", refine="corridor")
+    hop = plan(e2, "F (room_21 & F floor_4)")
+    assert corridor.solved and hop.solved and corridor.length <= hop.length
+    assert seen and all(isinstance(g, LetterGuard) and g.within is not None for g in seen)

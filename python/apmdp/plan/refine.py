@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
 
-from apmdp.plan.guards import Guard, MaskGuard
+from apmdp.plan.guards import Guard, LetterGuard, MaskGuard
 from apmdp.plan.options import Refine
 from apmdp.plan.subproblem import Segment
 
@@ -97,8 +97,14 @@ class CorridorRefinement:
         h = levels.h
         corridor = np.zeros(h.n_blocks(plan.level), dtype=bool)
         corridor[plan.blocks[:-1]] = True
-        inner = corridor[h.block_of_cell(plan.level)] & stay.mask
-        return levels.below(plan.level - 1, plan.start, goal, MaskGuard(h, inner))
+        inner: Guard
+        if isinstance(stay, LetterGuard) and stay.within is None:
+            # The stay letters inside the corridor's blocks: answered per block, with no
+            # mask over the world (issue 14: abstract sub-problems stay block-sized).
+            inner = stay.restricted(plan.level, corridor, stay.letters)
+        else:
+            inner = MaskGuard(h, corridor[h.block_of_cell(plan.level)] & stay.mask)
+        return levels.below(plan.level - 1, plan.start, goal, inner)
 
 
 _STRATEGIES: dict[Refine, Refinement] = {
