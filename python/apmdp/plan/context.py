@@ -24,6 +24,7 @@ most :data:`MAX_WORLDS` worlds are kept, each dropped with its world.
 from __future__ import annotations
 
 import gc
+import threading
 import time
 import weakref
 from collections import OrderedDict
@@ -39,6 +40,7 @@ from apmdp.env.labels import LetterLayout
 from apmdp.env.world import World
 from apmdp.mdp import MDP
 from apmdp.plan.guards import (
+    LRU,
     MAX_BIT_LETTERS,
     Guard,
     LetterBlocks,
@@ -71,9 +73,9 @@ DEFAULT_LABELLINGS = 64
 LABELLING_BYTES = 1 << 28
 #: Worlds whose planning context is kept (least recently planned on dropped first).
 MAX_WORLDS = 8
-#: Guards kept per labelling (the cache is emptied when it would hold more).
+#: Guards kept per labelling (least recently used dropped first).
 MAX_GUARDS = 1024
-#: Transition tables whose edges are kept per labelling (emptied likewise).
+#: Transition tables whose edges are kept per labelling (likewise).
 MAX_TABLES = 256
 #: Local states kept in the cache of block sets' local models (the latest is always kept).
 REGION_STATES = 1 << 23
@@ -199,20 +201,25 @@ class Labelling:
         cells: the labelling's letters per cell (what its guards read).
         lb: the blocks' letters.
         weights: int64 [n_letters], ``2**letter`` (a letter mask's bit set is one dot).
-        guards: the guards over this labelling by bit set (at most :data:`MAX_GUARDS`).
+        guards: the guards over this labelling by bit set (LRU, :data:`MAX_GUARDS`).
+        tables: the edge caches of the transition tables over it (LRU, :data:`MAX_TABLES`).
     """
 
     __slots__ = ("cells", "guards", "lb", "ref", "tables", "weights")
 
     def __init__(
-        self, ref: weakref.ref[np.ndarray] | None, cells: CellLetters, lb: LetterBlocks
+        self,
+        ref: weakref.ref[np.ndarray] | None,
+        cells: CellLetters,
+        lb: LetterBlocks,
+        lock: threading.Lock,
     ) -> None:
         self.ref = ref
         self.cells = cells
         self.lb = lb
         self.weights = np.left_shift(np.int64(1), np.arange(lb.n_letters, dtype=np.int64))
-        self.guards: dict[int, LetterGuard] = {}
-        self.tables: dict[tuple[tuple[int, ...], bytes], EdgeCache] = {}
+        self.guards: LRU[int, LetterGuard] = LRU(MAX_GUARDS, lock=lock)
+        self.tables: LRU[tuple[tuple[int, ...], bytes], EdgeCache] = LRU(MAX_TABLES, lock=lock)
 
 
 class EdgeCache:
@@ -233,6 +240,12 @@ class EdgeCache:
 
 class PlanningContext:
     """What AP-MDP builds from one world, kept for every planning call on it.
+
+    Shared by threads planning on the world: its caches are :class:`~apmdp.plan.guards.LRU`
+    caches under one lock per context (taken to insert and evict, not to read a kept entry);
+    two threads missing the same entry may both build it, and both get the one kept.
+    A context is not picklable: it belongs to its world in one process (a worker process
+    builds its own world, and its context, from the world's payload).
 
     Args:
         world: the world.
@@ -259,16 +272,24 @@ class PlanningContext:
         self.max_local_states = int(max_local_states)
         self.max_labellings = int(max_labellings)
         self._world = weakref.ref(world)
+        self._lock = lock = threading.Lock()
         self._dropped_bytes = 0
         self._cell_mdp: MDP | None = None
         self._block_mdps: dict[int, MDP] = {}
-        self._local: OrderedDict[int, LocalRoom] = OrderedDict()
-        self._local_states = 0
+        self._local: LRU[int, LocalRoom] = LRU(None, self.max_local_states, keep=1, lock=lock)
         self._children: dict[tuple[int, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
         self._children = {}
-        self._letters: OrderedDict[Hashable, Labelling] = OrderedDict()
-        self._regions: OrderedDict[tuple[int, bytes], LocalRegion] = OrderedDict()
+        self._letters: LRU[Hashable, Labelling] = LRU(self.max_labellings, lock=lock)
+        self._regions: LRU[tuple[int, bytes], LocalRegion] = LRU(
+            None, REGION_STATES, keep=1, lock=lock
+        )
         self.build_seconds = 0.0
+
+    def __reduce__(self) -> str | tuple[object, ...]:
+        raise TypeError(
+            "a PlanningContext belongs to its world in one process and is not pickled: "
+            "ship the world (its spec or world-file data) and call context_of(world) there"
+        )
 
     # ------------------------------------------------------------------ shared models
 
@@ -310,7 +331,6 @@ class PlanningContext:
         """
         local = self._local.get(room)
         if local is not None:
-            self._local.move_to_end(room)
             return local
         t0 = time.perf_counter()
         world = self._alive()
@@ -337,11 +357,7 @@ class PlanningContext:
         local = LocalRoom(
             room, cells, m, cells[:m], cells.tolist(), rooms, table, MDP.from_successors(table)
         )
-        self._local[room] = local
-        self._local_states += k
-        while self._local_states > self.max_local_states and len(self._local) > 1:
-            _, old = self._local.popitem(last=False)
-            self._local_states -= old.n_states
+        local = self._local.put(room, local, k)
         self.build_seconds += time.perf_counter() - t0
         return local
 
@@ -361,7 +377,6 @@ class PlanningContext:
         key = (level, np.packbits(blocks).tobytes())
         got = self._regions.get(key)
         if got is not None:
-            self._regions.move_to_end(key)
             return got
         t0 = time.perf_counter()
         world = self._alive()
@@ -388,11 +403,7 @@ class PlanningContext:
         for a in (cells, table):
             a.setflags(write=False)
         got = LocalRegion(cells, table, MDP.from_successors(table))
-        self._regions[key] = got
-        states = sum(r.cells.shape[0] for r in self._regions.values())
-        while states > REGION_STATES and len(self._regions) > 1:
-            _, old = self._regions.popitem(last=False)
-            states -= old.cells.shape[0]
+        got = self._regions.put(key, got, int(cells.shape[0]))
         self.build_seconds += time.perf_counter() - t0
         return got
 
@@ -432,7 +443,7 @@ class PlanningContext:
     @property
     def cached_local_states(self) -> int:
         """Local states summed over the rooms in the cache."""
-        return self._local_states
+        return self._local.size
 
     def children_masks(
         self, level: int, block2: int, block: int
@@ -485,7 +496,6 @@ class PlanningContext:
         )
         hit = self._letters.get(key)
         if hit is not None and (hit.ref is None or hit.ref() is labelling):
-            self._letters.move_to_end(key)
             return hit
         ref: weakref.ref[np.ndarray] | None = None
         if isinstance(labelling, np.ndarray):
@@ -502,15 +512,16 @@ class PlanningContext:
             lb = letter_blocks_of_layout(self.hierarchy, lay)
         else:
             lb = letter_blocks(self.hierarchy, cells.full(), n_letters)
-        entry = Labelling(ref, cells, lb)
-        self._letters[key] = entry
+        letters = self._letters
         kept = cells.kept_bytes
         bound = self.max_labellings
-        if kept:
+        if kept:  # the bound by count follows the arrays kept (two entries at least)
             bound = max(2, min(bound, LABELLING_BYTES // kept))
-        while len(self._letters) > bound:
-            _, old = self._letters.popitem(last=False)
-            self._dropped_bytes += old.cells.kept_bytes
+        letters.max_entries = bound
+        before = letters.size
+        new = Labelling(ref, cells, lb, self._lock)
+        entry = letters.put(key, new, kept, replace=hit is not None)
+        self._dropped_bytes += max(0, before + (kept if entry is new else 0) - letters.size)
         if self._dropped_bytes >= LABELLING_BYTES:
             # Guards refer to each other (derived guards and their source), so the arrays
             # of dropped labellings are freed by the cycle collector only: run it now.
@@ -551,10 +562,8 @@ class PlanningContext:
         bits = int(letters @ entry.weights)
         got = entry.guards.get(bits)
         if got is None:
-            if len(entry.guards) >= MAX_GUARDS:
-                entry.guards.clear()
             got = LetterGuard(self.hierarchy, letters, entry.cells, entry.lb, bits=bits)
-            entry.guards[bits] = got
+            got = entry.guards.put(bits, got)
         return got
 
     def edges(
@@ -574,9 +583,7 @@ class PlanningContext:
         key = (delta.shape, np.ascontiguousarray(delta).tobytes())
         got = entry.tables.get(key)
         if got is None:
-            if len(entry.tables) >= MAX_TABLES:
-                entry.tables.clear()
-            got = entry.tables[key] = EdgeCache()
+            got = entry.tables.put(key, EdgeCache())
         return got
 
     @property
@@ -588,6 +595,11 @@ class PlanningContext:
 #: Planning contexts by world identity (a world's ``__eq__`` compares its arrays: too slow
 #: for a lookup on every planning call), least recently used first.
 _contexts: OrderedDict[int, tuple[weakref.ref[World], PlanningContext]] = OrderedDict()
+#: Held to insert into (and evict from) :data:`_contexts`; a lookup takes it not.
+_CONTEXTS_LOCK = threading.Lock()
+#: Keys of dead worlds whose entries :func:`context_of` drops (a world's weakref callback
+#: runs wherever the world dies, maybe while the lock is held: it then leaves them here).
+_dead: list[tuple[int, weakref.ref[World]]] = []
 
 
 def context_of(world: World) -> PlanningContext:
@@ -602,16 +614,37 @@ def context_of(world: World) -> PlanningContext:
     key = id(world)
     hit = _contexts.get(key)
     if hit is not None and hit[0]() is world:
-        _contexts.move_to_end(key)
+        try:  # noqa: SIM105 (a hot path: cheaper than contextlib.suppress)
+            _contexts.move_to_end(key)
+        except KeyError:  # evicted by another thread meanwhile
+            pass
         return hit[1]
 
-    def forget(_ref: weakref.ref[World], k: int = key) -> None:
-        got = _contexts.get(k)
-        if got is not None and got[0] is _ref:
-            del _contexts[k]
+    def forget(ref: weakref.ref[World], k: int = key) -> None:
+        if _CONTEXTS_LOCK.acquire(blocking=False):
+            try:
+                _forget(k, ref)
+            finally:
+                _CONTEXTS_LOCK.release()
+        else:
+            _dead.append((k, ref))
 
     ctx = PlanningContext(world)
-    _contexts[key] = (weakref.ref(world, forget), ctx)
-    while len(_contexts) > MAX_WORLDS:
-        _contexts.popitem(last=False)
+    with _CONTEXTS_LOCK:
+        while _dead:
+            _forget(*_dead.pop())
+        hit = _contexts.get(key)
+        if hit is not None and hit[0]() is world:  # another thread made it first
+            return hit[1]
+        _contexts[key] = (weakref.ref(world, forget), ctx)
+        _contexts.move_to_end(key)
+        while len(_contexts) > MAX_WORLDS:
+            _contexts.popitem(last=False)
     return ctx
+
+
+def _forget(key: int, ref: weakref.ref[World]) -> None:
+    """Drop the context of a dead world (``_CONTEXTS_LOCK`` held)."""
+    got = _contexts.get(key)
+    if got is not None and got[0] is ref:
+        del _contexts[key]

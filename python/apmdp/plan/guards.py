@@ -18,9 +18,11 @@ Both hold their hierarchy; no method takes it again.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Hashable
+import threading
+from collections import OrderedDict
+from collections.abc import Callable, Hashable, Iterator
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Generic, Protocol, TypeVar
 
 import numpy as np
 
@@ -30,6 +32,7 @@ from apmdp.plan.letters import CellLetters
 
 __all__ = [
     "KEPT_MASK_CELLS",
+    "LRU",
     "MAX_BIT_LETTERS",
     "Guard",
     "LetterBlocks",
@@ -43,6 +46,102 @@ __all__ = [
 MAX_BIT_LETTERS = 62
 #: Largest world whose cell masks a :class:`LetterGuard` keeps once built (1 MB).
 KEPT_MASK_CELLS = 1 << 20
+
+
+K = TypeVar("K", bound=Hashable)
+V = TypeVar("V")
+
+
+class LRU(Generic[K, V]):
+    """A least-recently-used cache bounded by its entries and by a size summed over them.
+
+    Safe to share between threads: a lookup of a kept entry takes no lock (one dict read
+    and one move to the end, each a single step under the GIL; an entry evicted by another
+    thread in between is simply not moved), while every insertion and eviction is made
+    under ``lock``, so :attr:`size` is always the sum over the entries kept. An entry's
+    size is given when it is put and kept with it.
+
+    Args:
+        max_entries: the most entries kept (``None``: no bound by count).
+        max_size: the most size summed over the entries (``None``: no bound by size).
+        keep: entries kept whatever their size (the most recent ones); with ``keep=0`` an
+            entry larger than ``max_size`` on its own is not kept at all.
+        lock: the lock its insertions and evictions take (default: its own; a planning
+            context gives all its caches one).
+    """
+
+    __slots__ = ("_data", "_sizes", "keep", "lock", "max_entries", "max_size", "size")
+
+    def __init__(
+        self,
+        max_entries: int | None = None,
+        max_size: int | None = None,
+        *,
+        keep: int = 1,
+        lock: threading.Lock | None = None,
+    ) -> None:
+        self._data: OrderedDict[K, V] = OrderedDict()
+        self._sizes: dict[K, int] = {}
+        self.max_entries = max_entries
+        self.max_size = max_size
+        self.keep = keep
+        self.lock = threading.Lock() if lock is None else lock
+        self.size = 0
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._data
+
+    def values(self) -> Iterator[V]:
+        """The entries' values, least recently used first (a snapshot)."""
+        return iter(list(self._data.values()))
+
+    def get(self, key: K) -> V | None:
+        """The entry of ``key`` (now the most recently used), or ``None``."""
+        got = self._data.get(key)
+        if got is not None:
+            try:  # noqa: SIM105 (a hot path: cheaper than contextlib.suppress)
+                self._data.move_to_end(key)
+            except KeyError:  # evicted by another thread meanwhile: still a valid answer
+                pass
+        return got
+
+    def put(self, key: K, value: V, size: int = 0, *, replace: bool = False) -> V:
+        """Keep ``value`` for ``key`` (evicting the least recently used past the bounds).
+
+        Returns the value kept for ``key``: an entry another thread put first wins
+        (unless ``replace``), so threads that built the same entry share one.
+        """
+        with self.lock:
+            old = self._data.get(key)
+            if old is not None:
+                if not replace:
+                    self._data.move_to_end(key)
+                    return old
+                del self._data[key]
+                self.size -= self._sizes.pop(key)
+            if self.keep == 0 and self.max_size is not None and size > self.max_size:
+                return value
+            self._data[key] = value
+            self._sizes[key] = size
+            self.size += size
+            data = self._data
+            while len(data) > self.keep and (
+                (self.max_entries is not None and len(data) > self.max_entries)
+                or (self.max_size is not None and self.size > self.max_size)
+            ):
+                gone, _ = data.popitem(last=False)
+                self.size -= self._sizes.pop(gone)
+        return value
+
+    def clear(self) -> None:
+        """Drop every entry."""
+        with self.lock:
+            self._data.clear()
+            self._sizes.clear()
+            self.size = 0
 
 
 def _key(mask: np.ndarray) -> bytes:

@@ -1,0 +1,119 @@
+"""The planning context's caches: shared by threads, bounded, freed without the collector."""
+
+from __future__ import annotations
+
+import pickle
+import sys
+import threading
+import weakref
+from collections import OrderedDict
+from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+import apmdp
+from apmdp import worlds
+from apmdp.plan import context as context_module
+from apmdp.plan.context import PlanningContext, context_of
+from apmdp.plan.guards import LRU
+from plan_tasks import TEMPLATES, random_task
+
+
+@pytest.fixture
+def fast_switches() -> Iterator[None]:
+    """Threads switch often: a race between a cache's lookup and its insertion shows."""
+    before = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(before)
+
+
+def _tasks(world: apmdp.World, n: int) -> list[str]:
+    rng = np.random.default_rng(3)
+    return [str(random_task(world, TEMPLATES[i % len(TEMPLATES)], rng)) for i in range(n)]
+
+
+def _summary(r: apmdp.PlanResult) -> tuple[object, ...]:
+    return (r.status, r.length, tuple(r.cells), r.stats.backups, r.stats.solves)
+
+
+def test_threads_planning_on_one_world_keep_the_room_count_exact(
+    monkeypatch: pytest.MonkeyPatch, fast_switches: None
+) -> None:
+    w = worlds.get("e2")
+    tasks = _tasks(w, 40)
+    monkeypatch.setattr(context_module, "_contexts", OrderedDict())
+    alone = [_summary(apmdp.plan(w, f)) for f in tasks]
+    for _ in range(3):  # fresh small caches: every thread misses the same rooms at first
+        ctx = PlanningContext(w, max_local_states=40)
+        context_module._contexts[id(w)] = (weakref.ref(w), ctx)
+        with ThreadPoolExecutor(max_workers=4) as pool:
+            got = list(pool.map(lambda f: _summary(apmdp.plan(w, f)), tasks * 4))
+        assert got == alone * 4
+        assert context_of(w) is ctx
+        real = sum(room.n_states for room in ctx._local.values())
+        assert ctx.cached_local_states == real
+        assert real <= 40 or ctx.cached_rooms == 1
+
+
+def test_threads_asking_for_one_world_share_one_context(
+    monkeypatch: pytest.MonkeyPatch, fast_switches: None
+) -> None:
+    monkeypatch.setattr(context_module, "_contexts", OrderedDict())
+    w = worlds.grid(3, 3, 2, 3)
+    with ThreadPoolExecutor(max_workers=8) as pool:
+        got = list(pool.map(lambda _: context_of(w), range(64)))
+    assert all(c is got[0] for c in got)
+    assert len(context_module._contexts) == 1
+
+
+def test_lru_lookups_race_evictions_without_error(fast_switches: None) -> None:
+    cache: LRU[int, int] = LRU(8, 20)
+    errors: list[BaseException] = []
+
+    def work(seed: int) -> None:
+        rng = np.random.default_rng(seed)
+        try:
+            for k in rng.integers(0, 32, 4000).tolist():
+                if cache.get(k) is None:
+                    cache.put(k, k, k % 5)
+        except BaseException as e:
+            errors.append(e)
+
+    threads = [threading.Thread(target=work, args=(s,)) for s in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    assert len(cache) <= 8 and cache.size <= 20
+    assert cache.size == sum(k % 5 for k in cache.values())
+
+
+def test_lru_bounds() -> None:
+    cache: LRU[str, int] = LRU(3, 10)
+    for i, k in enumerate("abcd"):
+        cache.put(k, i, 1)
+    assert len(cache) == 3 and "a" not in cache
+    assert cache.get("b") == 1  # now the most recent: "c" goes next
+    cache.put("e", 4, 8)
+    assert "c" not in cache and "d" in cache and cache.size == 10
+    assert cache.put("e", 99) == 4  # the entry kept wins
+    assert cache.put("e", 5, 2, replace=True) == 5 and cache.size == 4
+    # keep=1 keeps the latest even alone above the size bound; keep=0 does not keep it.
+    one: LRU[str, int] = LRU(None, 10, keep=1)
+    one.put("x", 0, 50)
+    assert "x" in one and one.size == 50
+    none: LRU[str, int] = LRU(None, 10, keep=0)
+    none.put("y", 0, 5)
+    assert none.put("x", 0, 50) == 0 and "x" not in none and "y" in none and none.size == 5
+
+
+def test_a_context_is_not_pickled() -> None:
+    w = worlds.grid(3, 3, 2, 3)
+    with pytest.raises(TypeError, match="context_of"):
+        pickle.dumps(PlanningContext(w))
