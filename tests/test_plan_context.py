@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import pickle
 import sys
 import threading
@@ -16,8 +17,9 @@ import pytest
 import apmdp
 from apmdp import worlds
 from apmdp.plan import context as context_module
-from apmdp.plan.context import PlanningContext, context_of
-from apmdp.plan.guards import LRU
+from apmdp.plan import guards as guards_module
+from apmdp.plan.context import EdgeCache, PlanningContext, context_of
+from apmdp.plan.guards import LRU, LetterGuard
 from plan_tasks import TEMPLATES, random_task
 
 
@@ -117,3 +119,77 @@ def test_a_context_is_not_pickled() -> None:
     w = worlds.grid(3, 3, 2, 3)
     with pytest.raises(TypeError, match="context_of"):
         pickle.dumps(PlanningContext(w))
+
+
+def _guards(ctx: PlanningContext) -> list[LetterGuard]:
+    """The context's guards and the restricted guards derived from them."""
+    out: list[LetterGuard] = []
+    for entry in ctx._letters.values():
+        for g in entry.guards.values():
+            out.append(g)
+            for v in g.derived.values():
+                parts = v if isinstance(v, tuple) else (v,)
+                out.extend(x for x in parts if isinstance(x, LetterGuard))
+    return out
+
+
+def _plans(world: apmdp.World, tasks: list[str]) -> list[tuple[object, ...]]:
+    return [
+        _summary(apmdp.plan(world, f, objective=o, refine=r))
+        for f in tasks
+        for o in ("steps", "paper")
+        for r in ("hop", "corridor")
+    ]
+
+
+def test_caches_keep_to_their_bounds_with_the_same_plans(monkeypatch: pytest.MonkeyPatch) -> None:
+    w = worlds.get("e2")
+    tasks = [*_tasks(w, 30), "!room_4 U (room_20 & F floor_1)", "!room_8 U floor_3"]
+    monkeypatch.setattr(context_module, "_contexts", OrderedDict())
+    free = _plans(w, tasks)
+    ctx = context_of(w)
+    assert len(ctx._children) > 3 and len(ctx._regions) >= 1
+    assert max(len(g.derived) for g in _guards(ctx)) > 2
+    monkeypatch.setattr(context_module, "_contexts", OrderedDict())
+    monkeypatch.setattr(guards_module, "MAX_DERIVED", 2)
+    monkeypatch.setattr(guards_module, "DERIVED_BYTES", 64)
+    monkeypatch.setattr(guards_module, "MAX_MIXED", 1)
+    monkeypatch.setattr(context_module, "MAX_CHILDREN", 3)
+    monkeypatch.setattr(context_module, "CHILDREN_BYTES", 1 << 20)
+    monkeypatch.setattr(context_module, "TABLE_BYTES", 1)
+    monkeypatch.setattr(context_module, "REGION_STATES", 10)
+    assert _plans(w, tasks) == free
+    ctx = context_of(w)
+    assert len(ctx._children) <= 3 and len(ctx._regions) == 0
+    for g in _guards(ctx):
+        assert len(g.derived) <= 2 and (g.derived.size <= 64 or len(g.derived) == 1)
+        assert len(g._mixed) <= 1
+    for entry in ctx._letters.values():
+        assert len(entry.tables) == 1  # each table alone above the bytes bound: the latest
+
+
+def test_dropped_guards_are_freed_without_the_cycle_collector(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    w = worlds.get("e2")
+    monkeypatch.setattr(context_module, "_contexts", OrderedDict())
+    tasks = [*_tasks(w, 12), "!room_4 U (room_20 & F floor_1)", "F (room_3 & F cell_5_5_1)"]
+    _plans(w, tasks)
+    ctx = context_of(w)
+    assert _guards(ctx)
+    gc.collect()
+    gc.disable()
+    try:
+        gc.set_debug(gc.DEBUG_SAVEALL)
+        ctx._letters.clear()
+        ctx._children.clear()
+        del ctx
+        context_module._contexts.clear()
+        gc.collect()
+        kinds = (LetterGuard, LRU, EdgeCache, context_module.Labelling, PlanningContext)
+        cyclic = [type(o).__name__ for o in gc.garbage if isinstance(o, kinds)]
+    finally:
+        gc.set_debug(0)
+        gc.garbage.clear()
+        gc.enable()
+    assert cyclic == []

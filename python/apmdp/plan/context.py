@@ -14,7 +14,8 @@ planning call on the world:
   :class:`~apmdp.plan.letters.CellLetters`),
 - the block masks of "reach block b2, stay in block b" one level down,
 - a few sets of blocks (a floor) as local level-0 models (:class:`LocalRegion`), for the
-  level-0 sub-problems that stay in them (kept up to :data:`REGION_STATES` states).
+  level-0 sub-problems that stay in them (kept up to :data:`REGION_STATES` states; a
+  larger one is not kept).
 
 Nothing here is proportional to the world per cached room: a room's local model indexes
 only its own cells and rim. A context is found with :func:`context_of`; contexts of at
@@ -23,7 +24,6 @@ most :data:`MAX_WORLDS` worlds are kept, each dropped with its world.
 
 from __future__ import annotations
 
-import gc
 import threading
 import time
 import weakref
@@ -75,9 +75,15 @@ LABELLING_BYTES = 1 << 28
 MAX_WORLDS = 8
 #: Guards kept per labelling (least recently used dropped first).
 MAX_GUARDS = 1024
-#: Transition tables whose edges are kept per labelling (likewise).
+#: Transition tables whose edges are kept per labelling (likewise), and the most bytes of
+#: their keys (the tables themselves) kept together.
 MAX_TABLES = 256
-#: Local states kept in the cache of block sets' local models (the latest is always kept).
+TABLE_BYTES = 1 << 22
+#: Block masks kept for "reach block b2, stay in block b" one level down: entries, bytes.
+MAX_CHILDREN = 4096
+CHILDREN_BYTES = 1 << 26
+#: Local states kept in the cache of block sets' local models (a larger model on its own
+#: is not kept: the planning call that asked for it keeps it while it runs).
 REGION_STATES = 1 << 23
 #: Cells per chunk when a block set's local model is built (bounds its temporaries).
 REGION_CHUNK = 1 << 20
@@ -202,7 +208,8 @@ class Labelling:
         lb: the blocks' letters.
         weights: int64 [n_letters], ``2**letter`` (a letter mask's bit set is one dot).
         guards: the guards over this labelling by bit set (LRU, :data:`MAX_GUARDS`).
-        tables: the edge caches of the transition tables over it (LRU, :data:`MAX_TABLES`).
+        tables: the edge caches of the transition tables over it (LRU, :data:`MAX_TABLES`
+            tables, :data:`TABLE_BYTES` bytes of tables).
     """
 
     __slots__ = ("cells", "guards", "lb", "ref", "tables", "weights")
@@ -219,7 +226,8 @@ class Labelling:
         self.lb = lb
         self.weights = np.left_shift(np.int64(1), np.arange(lb.n_letters, dtype=np.int64))
         self.guards: LRU[int, LetterGuard] = LRU(MAX_GUARDS, lock=lock)
-        self.tables: LRU[tuple[tuple[int, ...], bytes], EdgeCache] = LRU(MAX_TABLES, lock=lock)
+        self.tables: LRU[tuple[tuple[int, ...], bytes], EdgeCache]
+        self.tables = LRU(MAX_TABLES, TABLE_BYTES, lock=lock)
 
 
 class EdgeCache:
@@ -273,15 +281,14 @@ class PlanningContext:
         self.max_labellings = int(max_labellings)
         self._world = weakref.ref(world)
         self._lock = lock = threading.Lock()
-        self._dropped_bytes = 0
         self._cell_mdp: MDP | None = None
         self._block_mdps: dict[int, MDP] = {}
         self._local: LRU[int, LocalRoom] = LRU(None, self.max_local_states, keep=1, lock=lock)
-        self._children: dict[tuple[int, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
-        self._children = {}
+        self._children: LRU[tuple[int, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
+        self._children = LRU(MAX_CHILDREN, CHILDREN_BYTES, lock=lock)
         self._letters: LRU[Hashable, Labelling] = LRU(self.max_labellings, lock=lock)
         self._regions: LRU[tuple[int, bytes], LocalRegion] = LRU(
-            None, REGION_STATES, keep=1, lock=lock
+            None, REGION_STATES, keep=0, lock=lock
         )
         self.build_seconds = 0.0
 
@@ -368,7 +375,9 @@ class PlanningContext:
         states in world order (the blocks' cells and the outside cells interleaved as
         their indices are): a sub-problem whose stay cells lie in the blocks is solved on
         it with the same reachable states, in the same order, as on the whole world.
-        Kept in an LRU of at most :data:`REGION_STATES` local states (the latest always).
+        Kept in an LRU of at most :data:`REGION_STATES` local states (a model larger on its
+        own is not kept: the planning call keeps it while it runs, see
+        :meth:`apmdp.plan.levels.LevelSolver.level0`).
 
         Args:
             level: the blocks' level (>= 1).
@@ -462,7 +471,7 @@ class PlanningContext:
             avoid = ~(goal | stay)
             for a in (goal, stay, avoid):
                 a.setflags(write=False)
-            got = self._children[key] = (goal, stay, avoid)
+            got = self._children.put(key, (goal, stay, avoid), 3 * goal.nbytes)
         return got
 
     def cell_letters(self, props: tuple[str, ...]) -> CellLetters:
@@ -518,16 +527,10 @@ class PlanningContext:
         if kept:  # the bound by count follows the arrays kept (two entries at least)
             bound = max(2, min(bound, LABELLING_BYTES // kept))
         letters.max_entries = bound
-        before = letters.size
-        new = Labelling(ref, cells, lb, self._lock)
-        entry = letters.put(key, new, kept, replace=hit is not None)
-        self._dropped_bytes += max(0, before + (kept if entry is new else 0) - letters.size)
-        if self._dropped_bytes >= LABELLING_BYTES:
-            # Guards refer to each other (derived guards and their source), so the arrays
-            # of dropped labellings are freed by the cycle collector only: run it now.
-            self._dropped_bytes = 0
-            gc.collect()
-        return entry
+        # A dropped entry is freed at once: no guard refers to another (no cycles).
+        return letters.put(
+            key, Labelling(ref, cells, lb, self._lock), kept, replace=hit is not None
+        )
 
     def letter_blocks(
         self, labelling: np.ndarray | CellLetters, n_letters: int
@@ -562,7 +565,9 @@ class PlanningContext:
         bits = int(letters @ entry.weights)
         got = entry.guards.get(bits)
         if got is None:
-            got = LetterGuard(self.hierarchy, letters, entry.cells, entry.lb, bits=bits)
+            got = LetterGuard(
+                self.hierarchy, letters, entry.cells, entry.lb, bits=bits, lock=self._lock
+            )
             got = entry.guards.put(bits, got)
         return got
 
@@ -583,7 +588,7 @@ class PlanningContext:
         key = (delta.shape, np.ascontiguousarray(delta).tobytes())
         got = entry.tables.get(key)
         if got is None:
-            got = entry.tables.put(key, EdgeCache())
+            got = entry.tables.put(key, EdgeCache(), len(key[1]))
         return got
 
     @property

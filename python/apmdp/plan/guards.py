@@ -31,9 +31,11 @@ from apmdp.env.labels import LetterLayout
 from apmdp.plan.letters import CellLetters
 
 __all__ = [
+    "DERIVED_BYTES",
     "KEPT_MASK_CELLS",
     "LRU",
     "MAX_BIT_LETTERS",
+    "MAX_DERIVED",
     "Guard",
     "LetterBlocks",
     "LetterGuard",
@@ -46,6 +48,13 @@ __all__ = [
 MAX_BIT_LETTERS = 62
 #: Largest world whose cell masks a :class:`LetterGuard` keeps once built (1 MB).
 KEPT_MASK_CELLS = 1 << 20
+#: What a :class:`LetterGuard` keeps of what the level solver derives from it
+#: (:attr:`LetterGuard.derived`): entries, and bytes of their arrays (as estimated).
+MAX_DERIVED = 1024
+DERIVED_BYTES = 1 << 24
+#: The mixed blocks per (level, bit set) a guard and its restrictions share: entries, bytes.
+MAX_MIXED = 256
+MIXED_BYTES = 1 << 24
 
 
 K = TypeVar("K", bound=Hashable)
@@ -55,11 +64,12 @@ V = TypeVar("V")
 class LRU(Generic[K, V]):
     """A least-recently-used cache bounded by its entries and by a size summed over them.
 
-    Safe to share between threads: a lookup of a kept entry takes no lock (one dict read
-    and one move to the end, each a single step under the GIL; an entry evicted by another
-    thread in between is simply not moved), while every insertion and eviction is made
-    under ``lock``, so :attr:`size` is always the sum over the entries kept. An entry's
-    size is given when it is put and kept with it.
+    Values are never ``None`` (a lookup's miss). Safe to share between threads: a lookup
+    of a kept entry takes no lock (one dict read and one move to the end, each a single
+    step under the GIL; an entry evicted by another thread in between is simply not
+    moved), while every insertion and eviction is made under ``lock``, so :attr:`size` is
+    always the sum over the entries kept. An entry's size is given when it is put and
+    kept with it.
 
     Args:
         max_entries: the most entries kept (``None``: no bound by count).
@@ -354,6 +364,11 @@ class LetterGuard:
         lb: the blocks' letters of that labelling.
         within: ``(level, block mask)``: only the cells of those blocks of ``level``.
         bits: ``letters`` as a bit set (computed when not given).
+        lock: the lock of its caches' insertions (a planning context gives its own).
+
+    A guard refers to no other guard (what it shares with its restrictions is a cache of
+    blocks' letters, not the guard), so a dropped guard is freed at once, without the
+    cycle collector.
     """
 
     __slots__ = (
@@ -364,7 +379,6 @@ class LetterGuard:
         "_key",
         "_mask",
         "_mixed",
-        "_source",
         "bits",
         "cells",
         "derived",
@@ -383,6 +397,7 @@ class LetterGuard:
         *,
         within: tuple[int, np.ndarray] | None = None,
         bits: int | None = None,
+        lock: threading.Lock | None = None,
     ) -> None:
         self.h = h
         self.letters = letters
@@ -398,11 +413,13 @@ class LetterGuard:
         self._blocks: dict[int, np.ndarray] = {}
         self._any: dict[int, np.ndarray] = {}
         self._inside_at: dict[int, np.ndarray] = {} if within is None else {within[0]: within[1]}
-        self._mixed: dict[tuple[int, int], np.ndarray] = {}
-        self._source: LetterGuard = self
-        #: What the level solver derives from this guard and another (by the other's key):
-        #: kept with the guard, which the planning context shares between calls.
-        self.derived: dict[Hashable, object] = {}
+        lock = threading.Lock() if lock is None else lock
+        #: The mixed blocks by (level, bits), shared with the guard's restrictions.
+        self._mixed: LRU[tuple[int, int], np.ndarray] = LRU(MAX_MIXED, MIXED_BYTES, lock=lock)
+        #: What the level solver derives from this guard and another (by the other's key),
+        #: with its arrays' bytes: kept with the guard, which the planning context shares
+        #: between calls (LRU, :data:`MAX_DERIVED` entries, :data:`DERIVED_BYTES` bytes).
+        self.derived: LRU[Hashable, object] = LRU(MAX_DERIVED, DERIVED_BYTES, lock=lock)
 
     @property
     def unrestricted(self) -> bool:
@@ -422,20 +439,23 @@ class LetterGuard:
         mask over the blocks of ``level - 1``.
         """
         assert self.within is None
-        g = LetterGuard(self.h, letters, self.cells, self.lb, within=(level, blocks))
-        g._source = self
+        g = LetterGuard(
+            self.h, letters, self.cells, self.lb, within=(level, blocks), lock=self.derived.lock
+        )
+        g._mixed = self._mixed
         if below is not None:
             g._inside_at[level - 1] = below
         return g
 
     def _mixed_blocks(self, level: int, bits: int) -> np.ndarray:
-        """The blocks of ``level`` with letters both in and out of ``bits`` (cached here)."""
+        """The blocks of ``level`` with letters both in and out of ``bits`` (cached)."""
         key = (level, bits)
         got = self._mixed.get(key)
         if got is None:
             b = self.lb.bits[level]
             assert b is not None
-            got = self._mixed[key] = ((b & bits) != 0) & ((b & ~bits) != 0)
+            got = ((b & bits) != 0) & ((b & ~bits) != 0)
+            got = self._mixed.put(key, got, got.nbytes)
         return got
 
     def _inside(self, level: int) -> np.ndarray | None:
@@ -528,7 +548,7 @@ class LetterGuard:
                 if inside is None:
                     got = self.lb.determines(level, self.bits)
                 else:
-                    mixed = self._source._mixed_blocks(level, self.bits)
+                    mixed = self._mixed_blocks(level, self.bits)
                     got = not bool((mixed & inside).any())
             elif (above := self._above(level)) is not None:
                 got = bool(np.array_equal(above[0], above[1]))

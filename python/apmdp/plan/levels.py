@@ -29,7 +29,7 @@ from typing import cast
 
 import numpy as np
 
-from apmdp.plan.context import LocalRoom, PlanningContext
+from apmdp.plan.context import LocalRegion, LocalRoom, PlanningContext
 from apmdp.plan.guards import Guard, LetterGuard, MaskGuard
 from apmdp.plan.level0 import CellSolver
 from apmdp.plan.refine import AbstractPlan, Holes, HopRefinement, Refinement
@@ -93,6 +93,9 @@ class LevelSolver:
         self._landmarks: dict[tuple[int, int], tuple[Guard, Guard, _Landmark | None]] = {}
         #: Per (room, room2), the starts of the memoised hops between them.
         self._room_starts: dict[tuple[int, int], list[int]] = {}
+        #: The latest block set's local model asked for (the context keeps none above
+        #: :data:`~apmdp.plan.context.REGION_STATES` states; this call keeps the latest).
+        self._region: tuple[int, bytes, LocalRegion] | None = None
 
     # ------------------------------------------------------------------ levels >= 1
 
@@ -176,16 +179,26 @@ class LevelSolver:
             inside = bool(wm[self.h.block_of_cell(wl)[start]])
             size = int(self.h.graph(wl).sizes[wm].sum())
             if inside and size * REGION_SHARE <= self.ctx.n_cells:
-                region = self.ctx.local_region(wl, wm)
+                region = self._local_region(wl, wm)
                 return self.cells.solve(start, goal, stay, region=region)
         n = self.ctx.n_cells
         if n > REACHED_REGION_CELLS and SubProblem(0, start, goal.key, stay.key) not in self.memo:
             # A large world: the rooms the solve can move in, when they are few enough.
             rooms = self.ctx.reached_rooms(start, stay)
             if int(self.h.graph(1).sizes[rooms].sum()) * REGION_SHARE <= n:
-                region = self.ctx.local_region(1, rooms)
+                region = self._local_region(1, rooms)
                 return self.cells.solve(start, goal, stay, region=region)
         return self.cells.solve(start, goal, stay)
+
+    def _local_region(self, level: int, blocks: np.ndarray) -> LocalRegion:
+        """The context's local model of ``blocks`` (the latest one kept for this call)."""
+        key = np.packbits(blocks).tobytes()
+        got = self._region
+        if got is not None and got[0] == level and got[1] == key:
+            return got[2]
+        region = self.ctx.local_region(level, blocks)
+        self._region = (level, key, region)
+        return region
 
     def _dropped(self) -> None:
         self.stats.levels_used["dropped"] = self.stats.levels_used.get("dropped", 0) + 1
@@ -290,7 +303,9 @@ class LevelSolver:
                 in2, in1, _ = self.ctx.children_masks(level, block2, block)
                 goal_r = hs.restricted(level, only2, hs.letters | hg.letters, in2)
                 stay_r = hs.restricted(level, only, hs.letters, in1)
-                hs.derived[key] = (goal_r, stay_r)
+                # Their block masks, and about as much again for their answers per level.
+                size = 2 * (only2.nbytes + only.nbytes + in2.nbytes + in1.nbytes)
+                hs.derived.put(key, (goal_r, stay_r), size)
             else:
                 goal_r, stay_r = cast(tuple[LetterGuard, LetterGuard], cached)
             seg = self.reach(level - 1, start, goal_r, stay_r)
@@ -322,7 +337,7 @@ class LevelSolver:
         avoid_l = ~(goal_l | ((local.rooms == block) & stay_here))
         if shared:
             assert isinstance(stay, LetterGuard)
-            stay.derived[key] = (goal_l, avoid_l)
+            stay.derived.put(key, (goal_l, avoid_l), goal_l.nbytes + avoid_l.nbytes)
         return goal_l, avoid_l
 
     def room_hops(self, start: int, rooms: list[int]) -> Segment | None:
@@ -456,9 +471,9 @@ class LevelSolver:
         if shared:
             # Kept with the (shared) guard: a function of the two guards only.
             assert isinstance(goal, LetterGuard) and isinstance(stay, LetterGuard)
-            found = goal.derived.get(("landmark", stay.key), _MISSING)
-            if found is not _MISSING:
-                return found  # type: ignore[return-value]
+            found = goal.derived.get(("landmark", stay.key))
+            if found is not None:
+                return cast(tuple[_Landmark | None], found)[0]
         else:
             pair = (id(goal), id(stay))
             hit = self._landmarks.get(pair)
@@ -495,7 +510,10 @@ class LevelSolver:
                     level += 1
                 view = _Landmark(goal_rooms, igr, outside, level)
         if isinstance(goal, LetterGuard) and isinstance(stay, LetterGuard):
-            goal.derived[("landmark", stay.key)] = view
+            # (view,): a view of None is kept too. About four arrays over the rooms (the
+            # goal rooms, the two restrictions' and their answers).
+            size = 0 if view is None else 4 * view.goal_rooms.nbytes
+            goal.derived.put(("landmark", stay.key), (view,), size)
         else:
             self._landmarks[(id(goal), id(stay))] = (goal, stay, view)
         return view
