@@ -16,10 +16,15 @@ import pytest
 
 import apmdp
 from apmdp import worlds
+from apmdp.mdp import MDP
 from apmdp.plan import context as context_module
 from apmdp.plan import guards as guards_module
 from apmdp.plan.context import EdgeCache, PlanningContext, context_of
-from apmdp.plan.guards import LRU, LetterGuard
+from apmdp.plan.guards import LRU, LetterGuard, MaskGuard
+from apmdp.plan.level0 import CellSolver, SlipperySolver
+from apmdp.plan.levels import LevelSolver
+from apmdp.plan.result import PlanStats
+from apmdp.plan.solver import Solver, SolverSettings
 from plan_tasks import TEMPLATES, random_task
 
 
@@ -193,3 +198,41 @@ def test_dropped_guards_are_freed_without_the_cycle_collector(
         gc.garbage.clear()
         gc.enable()
     assert cyclic == []
+
+
+def _copies_alive(n_cells: int) -> int:
+    """MDPs of ``n_cells + 1`` states alive: a level-0 solver's start copies."""
+    return sum(isinstance(o, MDP) and o.n_states == n_cells + 1 for o in gc.get_objects())
+
+
+@pytest.mark.parametrize("slip", [0.0, 0.1])
+def test_level0_solvers_keep_one_start_copy(slip: float) -> None:
+    w = worlds.get("e1")
+    n = w.n_cells
+    h = w.hierarchy
+
+    def solver() -> CellSolver:
+        stats = PlanStats(method="apmdp", objective="steps")
+        if slip:
+            return SlipperySolver(w.to_mdp(slip), Solver(SolverSettings(), stats), stats, {})
+        ctx = context_of(w)
+        return LevelSolver(ctx, Solver(SolverSettings(), stats), stats).cells
+
+    starts = [int(s) for s in np.linspace(0, n - 1, 8, dtype=int)]
+    goal_of = {}
+    for s in starts:  # the start is a goal cell: its solve needs a start copy
+        mask = np.zeros(n, dtype=bool)
+        mask[[s, (s + n // 2) % n]] = True
+        goal_of[s] = MaskGuard(h, mask)
+    stay = MaskGuard(h, np.ones(n, dtype=bool))
+    before = _copies_alive(n)
+    cells = solver()
+    got = []
+    for s in [*starts, starts[0], starts[3]]:
+        got.append(cells.solve(s, goal_of[s], stay))
+        assert _copies_alive(n) - before <= 1
+    alone = [solver().solve(s, goal_of[s], stay) for s in [*starts, starts[0], starts[3]]]
+    assert got == alone and all(seg is not None for seg in got)
+    del cells
+    gc.collect()
+    assert _copies_alive(n) == before

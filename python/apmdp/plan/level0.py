@@ -63,7 +63,8 @@ class CellSolver:
         self.solver = solver
         self.stats = stats
         self.memo = memo
-        self._copies: dict[int, MDP] = {}
+        #: The latest start copy, ``(start, mdp)``: a whole-world MDP, so one at most.
+        self._copy_of: tuple[int, MDP] | None = None
 
     @property
     def cell_mdp(self) -> MDP:
@@ -71,12 +72,19 @@ class CellSolver:
         return self._cell_mdp()
 
     def with_start_copy(self, start: int) -> MDP:
-        """The MDP with one extra state (``n_cells``) moving like ``start`` (cached)."""
-        mdp = self._copies.get(start)
-        if mdp is None:
-            t0 = time.perf_counter()
-            mdp = self._copies[start] = self._copy(start)
-            self.stats.add_time("build", time.perf_counter() - t0)
+        """The MDP with one extra state (``n_cells``) moving like ``start``.
+
+        Kept for the next sub-problem from the same start; only the latest is kept (each
+        is as large as the world's MDP).
+        """
+        got = self._copy_of
+        if got is not None and got[0] == start:
+            return got[1]
+        self._copy_of = None  # the previous copy is freed before the next is built
+        t0 = time.perf_counter()
+        mdp = self._copy(start)
+        self._copy_of = (start, mdp)
+        self.stats.add_time("build", time.perf_counter() - t0)
         return mdp
 
     def _copy(self, start: int) -> MDP:
