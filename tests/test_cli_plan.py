@@ -29,6 +29,7 @@ TOP_KEYS = {
     "cells",
     "automaton_states",
     "expected_steps",
+    "success_probability",
     "check",
     "check_reason",
     "note",

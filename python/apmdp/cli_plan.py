@@ -433,6 +433,7 @@ def plan_document(source: TaskSource, world: World, result: PlanResult) -> dict[
         "cells": data["cells"],
         "automaton_states": data["automaton_states"],
         "expected_steps": data["expected_steps"],
+        "success_probability": data["success_probability"],
         "check": bool(report is not None and report.ok),
         "check_reason": (
             "no plan to check"
@@ -444,6 +445,16 @@ def plan_document(source: TaskSource, world: World, result: PlanResult) -> dict[
         "note": result.stats.note,
         "stats": data["stats"],
     }
+
+
+def _policy_line(probability: float, expected: float | None) -> str:
+    """The ``policy`` line of a slippery plan: what its exact evaluation found."""
+    if expected is not None:
+        return f"completes the task with probability 1 (exact), expected {expected:.4f} moves"
+    from apmdp.plan.evaluate import format_probability
+
+    p = format_probability(probability)
+    return f"RISKY: completes the task with probability {p} < 1 (exact)"
 
 
 def _print_text(doc: dict[str, Any], out: Any) -> None:
@@ -488,6 +499,8 @@ def _print_text(doc: dict[str, Any], out: Any) -> None:
         if not doc["actions"]:
             print(f"{'':<13}(the start already satisfies the task)", file=out)
         line("check", "passed: " + doc["check_reason"] if doc["check"] else doc["check_reason"])
+        if doc["success_probability"] is not None:
+            line("policy", _policy_line(doc["success_probability"], doc["expected_steps"]))
     else:
         line("plan", f"{doc['status']}: {doc['note']}")
     secs = st["seconds"]

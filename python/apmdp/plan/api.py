@@ -18,6 +18,7 @@ from apmdp.ltl import DEFAULT_MAX_STATES, DEFAULT_TIME_LIMIT, Formula
 from apmdp.mdp import MDP
 from apmdp.plan.apmdp import ApmdpPlan, plan_apmdp
 from apmdp.plan.check import CheckReport, check, replay
+from apmdp.plan.evaluate import evaluate_from_index, format_probability
 from apmdp.plan.options import MAX_SLIP, LevelRule, Method, Objective, PlanOptions, Refine
 from apmdp.plan.pmdp import ProductPlan, plan_pmdp
 from apmdp.plan.result import PlanResult, PlanStats, PlanStatus
@@ -165,6 +166,8 @@ def plan(
     stats.sizes["letters"] = int(built.delta.shape[1])
     settings = SolverSettings(objective=options.objective, max_plan_steps=options.max_plan_steps)
     result = _plan(world, planned, start_index, start_cell, settings, stats, options)
+    if options.slip > 0 and result.status is PlanStatus.SOLVED and result.policy is not None:
+        _evaluate_result(world, planned, start_index, options.slip, result)
     result.task = built  # the caller's Task, not the started copy planned from start_state
     stats.length = result.length
     if options.check_plan and result.status is PlanStatus.SOLVED:
@@ -173,6 +176,29 @@ def plan(
         stats.add_time("check", time.perf_counter() - t1)
     stats.seconds["total"] = time.perf_counter() - t_start
     return result
+
+
+def _evaluate_result(world: World, task: Task, start: int, slip: float, result: PlanResult) -> None:
+    """Evaluate a slippery plan's policy exactly and report what it achieves.
+
+    ``result.expected_steps`` becomes the policy's evaluated expected number of moves
+    (``None`` when it completes the task with probability below 1) and
+    ``result.success_probability`` its probability of completing the task; below 1,
+    ``stats.note`` says so (the status stays solved: the policy is returned, not called
+    safe). Timed in ``stats.seconds["evaluate"]``; its solves are not planning work and
+    are not counted in the stats' backups or solves.
+    """
+    stats = result.stats
+    t0 = time.perf_counter()
+    value = evaluate_from_index(world, task, result.policy or {}, start, slip)
+    stats.add_time("evaluate", time.perf_counter() - t0)
+    stats.sizes["evaluated_states"] = value.chain_states
+    result.success_probability = value.success_probability
+    result.expected_steps = value.expected_steps
+    if not value.safe:
+        p = format_probability(value.success_probability)
+        risky = f"the policy completes the task with probability {p} < 1"
+        stats.note = f"{stats.note}; {risky}" if stats.note else risky
 
 
 def _check(

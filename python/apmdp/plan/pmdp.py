@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,7 +19,10 @@ from apmdp.plan.result import PlanStats
 from apmdp.plan.solver import Solver
 from apmdp.plan.task import Task
 
-__all__ = ["ProductPlan", "plan_pmdp"]
+if TYPE_CHECKING:
+    from apmdp.product import Product
+
+__all__ = ["ProductPlan", "plan_pmdp", "task_product"]
 
 
 @dataclass(frozen=True)
@@ -45,6 +49,37 @@ class ProductPlan:
     product_q: np.ndarray
 
 
+def task_product(world_mdp: MDP, task: Task, start: int) -> Product:
+    """The reachable product of ``world_mdp`` with the task's automaton, from ``start``.
+
+    Args:
+        world_mdp: the level-0 world MDP (:class:`apmdp.MDP`, deterministic or not).
+        task: the task over the world's letters.
+        start: the start cell index.
+
+    Returns:
+        The :class:`~apmdp.product.Product` (its accepting and rejecting product states
+        the automaton's).
+    """
+    from apmdp.product import build_product
+
+    n_q = task.delta.shape[0]
+    accepting = np.zeros(n_q, dtype=bool)
+    accepting[task.accepting] = True
+    rejecting = np.zeros(n_q, dtype=bool)
+    if task.rejecting is not None:
+        rejecting[task.rejecting] = True
+    return build_product(
+        world_mdp,
+        task.letter_of_cell.astype(np.int64),
+        task.delta.astype(np.int64),
+        q0=task.q0,
+        accepting=accepting,
+        rejecting=rejecting,
+        start=start,
+    )
+
+
 def plan_pmdp(
     world_mdp: MDP, task: Task, start: int, solver: Solver, stats: PlanStats
 ) -> ProductPlan | None:
@@ -60,24 +95,8 @@ def plan_pmdp(
     Returns:
         The plan, or ``None`` if the product has none from the start.
     """
-    from apmdp.product import build_product
-
-    n_q = task.delta.shape[0]
-    accepting = np.zeros(n_q, dtype=bool)
-    accepting[task.accepting] = True
-    rejecting = np.zeros(n_q, dtype=bool)
-    if task.rejecting is not None:
-        rejecting[task.rejecting] = True
     t0 = time.perf_counter()
-    product = build_product(
-        world_mdp,
-        task.letter_of_cell.astype(np.int64),
-        task.delta.astype(np.int64),
-        q0=task.q0,
-        accepting=accepting,
-        rejecting=rejecting,
-        start=start,
-    )
+    product = task_product(world_mdp, task, start)
     stats.add_time("build", time.perf_counter() - t0)
     stats.sizes["product_states"] = stats.sizes.get("product_states", 0) + int(product.mdp.n_states)
     reach = solver.reach(

@@ -78,7 +78,8 @@ class PlanStats:
         length: the plan's number of actions (``None`` when there is no plan).
         seconds: wall-clock seconds per phase: ``automaton`` (parse and planning
             automaton), ``build`` (products, abstract MDPs), ``solve`` (value iteration),
-            ``extract`` (plans from policies), ``check`` and ``total``; ``apmdp plan`` on an
+            ``extract`` (plans from policies), ``evaluate`` (slippery worlds: the exact
+            evaluation of the returned policy), ``check`` and ``total``; ``apmdp plan`` on an
             English command puts ``load_model`` and ``translate`` (the language model's
             loading and the command's translation) first.
         backups: Bellman updates of single states, summed over every solve.
@@ -87,8 +88,10 @@ class PlanStats:
         sweeps: sweeps summed over every solve.
         sizes: sizes of what was built: ``automaton_states``, ``letters``,
             ``product_states`` (P-MDP, and AP-MDP's fallback), ``subproblems`` (AP-MDP's
-            distinct (q, q', start cell) sub-problems) and ``considered_states`` (summed over
-            every solve: the states it considered, i.e. reached from its start).
+            distinct (q, q', start cell) sub-problems), ``considered_states`` (summed over
+            every solve: the states it considered, i.e. reached from its start) and, in
+            slippery worlds, ``evaluated_states`` (the product states the returned
+            policy's Markov chain reaches from the start).
         paths: the automaton paths AP-MDP tried, with their outcome.
         paths_total: number of simple paths enumerated (before the bound).
         paths_truncated: whether the path bound cut the enumeration.
@@ -151,8 +154,17 @@ class PlanResult:
         policy: for stochastic worlds, the action id per cell index along the automaton
             states of the plan, as ``{automaton_state: [action per cell]}``; ``None`` when
             the world is deterministic.
-        expected_steps: for ``objective="steps"``, the expected number of actions of the
-            policy from the start (equal to ``length`` in deterministic worlds).
+        expected_steps: the expected number of actions of the policy from the start: in
+            deterministic worlds, for ``objective="steps"``, equal to ``length``; in
+            slippery worlds (either objective) the exact value of the returned policy
+            (:mod:`apmdp.plan.evaluate`), ``None`` when it completes the task with
+            probability below 1 (the expectation is infinite).
+        success_probability: in slippery worlds, the exact probability that the returned
+            policy completes the task from the start (a product state where the policy has
+            no action counts as a failure); exactly 1.0 only when every execution
+            completes it. ``None`` in deterministic worlds (the plan is one fixed
+            sequence, and the independent check proves it completes the task) and when
+            there is no plan.
         check: the :class:`~apmdp.plan.check.CheckReport` of the independent check that
             :func:`apmdp.plan` ran on the plan (always ``ok``: a failed check raises);
             ``None`` when there is no plan or ``check_plan=False``.
@@ -167,6 +179,7 @@ class PlanResult:
     stats: PlanStats
     policy: dict[int, list[int]] | None = None
     expected_steps: float | None = None
+    success_probability: float | None = None
     check: CheckReport | None = None
     task_text: str = ""
 
@@ -209,6 +222,7 @@ class PlanResult:
                 if self.expected_steps is None or not math.isfinite(self.expected_steps)
                 else self.expected_steps
             ),
+            "success_probability": self.success_probability,
             "stats": stats,
         }
 
