@@ -20,6 +20,7 @@ from apmdp.plan.evaluate import (
     format_probability,
     policy_chain,
 )
+from apmdp.plan.pmdp import task_product
 from apmdp.plan.result import PlanResult, PlanStats, PlanStatus
 from apmdp.plan.task import Task
 
@@ -45,8 +46,7 @@ def e2() -> World:
 
 def optimum(world: World, task: Task, start: int) -> float:
     """P-MDP's optimal expected steps, solved here on the product directly."""
-    pc = policy_chain(world, task, {}, start, slip=SLIP)
-    product = pc.product
+    product = task_product(world.to_mdp(SLIP), task, start)
     res = apmdp.solve(
         product.mdp,
         objective="steps",

@@ -104,6 +104,56 @@ def _policy_table(policy: Policy, n_q: int, n_cells: int) -> NDArray[np.int64]:
     return table
 
 
+def _select_rows(
+    row_ptr: NDArray[np.int64],
+    col: NDArray[np.int64],
+    prob: NDArray[np.float64],
+    rows: NDArray[np.int64],
+    loop_to: NDArray[np.int64],
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """CSR rows ``rows`` of ``(row_ptr, col, prob)``, in order; -1: a self-loop row.
+
+    Output row ``i`` is source row ``rows[i]``'s entries, or, where ``rows[i]`` is -1, one
+    entry to ``loop_to[i]`` with probability 1. Returns ``(row_ptr, col, prob)``.
+    """
+    moving = rows >= 0
+    r = np.where(moving, rows, 0)
+    lo = row_ptr[r]
+    length = np.where(moving, row_ptr[r + 1] - lo, 1)
+    ptr = np.zeros(len(rows) + 1, dtype=np.int64)
+    np.cumsum(length, out=ptr[1:])
+    owner = np.repeat(np.arange(len(rows), dtype=np.int64), length)
+    offset = np.arange(int(ptr[-1]), dtype=np.int64) - ptr[owner]
+    mv = moving[owner]
+    src = np.where(mv, lo[owner] + offset, 0)
+    return ptr, np.where(mv, col[src], loop_to[owner]), np.where(mv, prob[src], 1.0)
+
+
+def _used_world(mdp: MDP, table: NDArray[np.int64]) -> tuple[MDP, NDArray[np.int64]]:
+    """The world MDP cut down to the actions the policy uses, and each one's new index.
+
+    Each cell keeps the rows of the actions some automaton state's policy takes there
+    (in action order); a cell where none does keeps one self-loop (the policy fails
+    there whatever the automaton state). The product over it holds every product state
+    the policy's chain reaches, with far fewer rows than the world's six per cell.
+    ``rank[c, a]`` is action ``a``'s row index among cell ``c``'s kept rows (where kept).
+    """
+    state_ptr, row_ptr, col, prob = mdp.to_csr()
+    n_cells, n_actions = table.shape[1], int(state_ptr[1] - state_ptr[0])
+    used = np.zeros((n_cells, n_actions), dtype=bool)
+    qs, cs = np.nonzero(table >= 0)
+    used[cs, table[qs, cs]] = True
+    rank = np.cumsum(used, axis=1, dtype=np.int64) - 1
+    none: NDArray[np.bool_] = ~np.any(used, axis=1)
+    used[none, 0] = True
+    cells, acts = np.nonzero(used)
+    rows = np.where(none[cells], -1, state_ptr[cells] + acts)
+    ptr, c, p = _select_rows(row_ptr, col, prob, rows, cells)
+    world_ptr = np.zeros(n_cells + 1, dtype=np.int64)
+    np.cumsum(used.sum(axis=1), out=world_ptr[1:])
+    return MDP(world_ptr, ptr, c, p), rank
+
+
 def policy_chain(
     world: World, task: Task, policy: Policy, start: int, *, slip: float
 ) -> PolicyChain:
@@ -134,23 +184,16 @@ def policy_chain(
             f"policy[{int(q)}][{int(c)}] is {int(table[q, c])}, expected an action id in "
             f"[0, {n_actions}) or -1"
         )
-    product = task_product(mdp, task, start)
+    used_world, rank = _used_world(mdp, table)
+    product = task_product(used_world, task, start)
     state_ptr, row_ptr, col, prob = product.mdp.to_csr()
     n = product.n_states
-    act = table[np.asarray(product.q, dtype=np.int64), np.asarray(product.state, dtype=np.int64)]
+    cell = np.asarray(product.state, dtype=np.int64)
+    act = table[np.asarray(product.q, dtype=np.int64), cell]
     terminal = product.accepting | product.rejecting
     acts = ~terminal & (act >= 0)
-    row = np.where(acts, state_ptr[:-1] + np.maximum(act, 0), 0)
-    lo = row_ptr[row]
-    length = np.where(acts, row_ptr[row + 1] - lo, 1)
-    chain_ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(length, out=chain_ptr[1:])
-    owner = np.repeat(np.arange(n, dtype=np.int64), length)
-    offset = np.arange(int(chain_ptr[-1]), dtype=np.int64) - chain_ptr[owner]
-    moving = acts[owner]
-    src = np.where(moving, lo[owner] + offset, 0)
-    chain_col = np.where(moving, col[src], owner)
-    chain_prob = np.where(moving, prob[src], 1.0)
+    row = np.where(acts, state_ptr[:-1] + rank[cell, np.maximum(act, 0)], -1)
+    chain_ptr, chain_col, chain_prob = _select_rows(row_ptr, col, prob, row, np.arange(n))
     chain = MDP(np.arange(n + 1, dtype=np.int64), chain_ptr, chain_col, chain_prob)
     failed = product.rejecting | (~terminal & ~acts)
     return PolicyChain(chain, product, np.asarray(product.accepting), failed)
@@ -196,6 +239,9 @@ def evaluate_from_index(
 ) -> PolicyValue:
     """:func:`evaluate_policy` from the start cell's free-cell index ``start``."""
     pc = policy_chain(world, task, policy, start, slip=slip)
+    if not pc.accepting.any():  # the product never completes the task: nothing to solve
+        reached = pc.chain.forward_reachable(0, pc.accepting | pc.failed)
+        return PolicyValue(0.0, None, int(reached.sum()))
     steps = solve(pc.chain, objective="steps", target=pc.accepting, avoid=pc.failed, start=0)
     considered = int(steps.n_considered)
     expected = float(steps.values[0])
