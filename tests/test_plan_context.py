@@ -202,7 +202,9 @@ def test_dropped_guards_are_freed_without_the_cycle_collector(
 
 def _copies_alive(n_cells: int) -> int:
     """MDPs of ``n_cells + 1`` states alive: a level-0 solver's start copies."""
-    return sum(isinstance(o, MDP) and o.n_states == n_cells + 1 for o in gc.get_objects())
+    # type(), not isinstance(): isinstance reads __class__, which some objects gc holds
+    # (torch's lazy module attributes) answer with a deprecation warning.
+    return sum(type(o) is MDP and o.n_states == n_cells + 1 for o in gc.get_objects())
 
 
 @pytest.mark.parametrize("slip", [0.0, 0.1])
