@@ -301,3 +301,18 @@ def test_the_cli_shows_the_policy_line(e1: World, capsys: pytest.CaptureFixture[
     assert risky == "RISKY: completes the task with probability 0.999999999999 < 1 (exact)"
     assert format_probability(1.0 - 1e-16) == "0.9999999999999999"
     assert format_probability(0.25) == "0.25"
+
+
+def test_a_task_of_another_world_is_refused_never_evaluated_on_its_letters() -> None:
+    # Same shape, the place "t" elsewhere: the letters differ, so task_a cannot be read on
+    # b's cells (it was: probability 1.0 where b's own task gives a risky 0.05).
+    a = worlds.grid(2, 2, 1, 4, places={"t": {"cells": [(8, 8, 1)]}})
+    b = worlds.grid(2, 2, 1, 4, places={"t": {"cells": [(2, 2, 1)]}})
+    res = apmdp.plan(a, "F t", slip=0.1)
+    assert res.solved and res.task is not None and res.policy is not None
+    with pytest.raises(errors.InvalidArgumentError, match="other letters"):
+        evaluate_policy(b, res.task, res.policy, b.start, slip=0.1)
+    with pytest.raises(errors.InvalidArgumentError, match="expected an apmdp Task"):
+        evaluate_policy(a, "F t", res.policy, a.start, slip=0.1)  # type: ignore[arg-type]
+    with pytest.raises(errors.InvalidArgumentError, match="expected an apmdp World"):
+        res.task.for_world("e2")  # type: ignore[arg-type]

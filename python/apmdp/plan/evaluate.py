@@ -170,9 +170,19 @@ def policy_chain(
         The chain over the product's reachable states, product state 0 the start.
 
     Raises:
-        InvalidArgumentError: the policy names an automaton state the task lacks, has a
-            row of the wrong length, or an action id outside ``[-1, 6)``.
+        InvalidArgumentError: ``world`` is not a World, ``task`` not a Task or one built
+            for a world with other letters, or the policy names an automaton state the
+            task lacks, has a row of the wrong length, or an action id outside ``[-1, 6)``.
     """
+    if not isinstance(world, World):
+        raise InvalidArgumentError(f"world is {type(world).__name__}, expected an apmdp World")
+    if not isinstance(task, Task):
+        raise InvalidArgumentError(
+            f"task is {type(task).__name__}, expected an apmdp Task (apmdp.task(world, ...))"
+        )
+    # The letters must be this world's: a task built for another world is bound to this
+    # one (same letter layout) or refused, never evaluated on the other world's letters.
+    task = task.for_world(world)
     mdp = world.to_mdp(slip)
     n_q = int(task.delta.shape[0])
     table = _policy_table(policy, n_q, world.n_cells)

@@ -246,10 +246,15 @@ class Task:
             ``self`` for its own world, else the copy bound to ``world``.
 
         Raises:
-            InvalidArgumentError: the task was built for a world with other letters.
+            InvalidArgumentError: ``world`` is not a World, or the task was built for a
+                world with other letters.
         """
         if world is self.world:
             return self
+        if not isinstance(world, World):
+            raise InvalidArgumentError(
+                f"world is {type(world).__name__} {format_value(world)}, expected an apmdp World"
+            )
         bound = self._bound.get(id(world))
         if bound is not None and bound.world is world:
             return bound
