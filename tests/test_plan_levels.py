@@ -314,3 +314,15 @@ def test_corridor_refinement_keeps_a_letter_guard_restricted_to_its_blocks(
     hop = plan(e2, "F (room_21 & F floor_4)")
     assert corridor.solved and hop.solved and corridor.length <= hop.length
     assert seen and all(isinstance(g, LetterGuard) and g.within is not None for g in seen)
+
+
+def test_labellings_are_bounded_by_the_bytes_they_keep(monkeypatch: pytest.MonkeyPatch) -> None:
+    # Each task's labelling keeps its letter array (4 B per cell on a small world); the
+    # context keeps at most its byte bound of them (two at least), LRU first.
+    w = grid(3, 3, 2, 3)  # a fresh world: its context is made with the bound below
+    monkeypatch.setattr(context_module, "LABELLING_BYTES", 3 * 4 * w.n_cells)
+    for r in range(1, 9):
+        assert plan(w, f"F room_{r}").solved
+    ctx = context_of(w)
+    assert ctx._letters.size <= 3 * 4 * w.n_cells
+    assert 2 <= ctx.cached_labellings <= 3

@@ -286,7 +286,10 @@ class PlanningContext:
         self._local: LRU[int, LocalRoom] = LRU(None, self.max_local_states, keep=1, lock=lock)
         self._children: LRU[tuple[int, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
         self._children = LRU(MAX_CHILDREN, CHILDREN_BYTES, lock=lock)
-        self._letters: LRU[Hashable, Labelling] = LRU(self.max_labellings, lock=lock)
+        # Bounded by count and by the bytes of the labelling arrays kept (two at least).
+        self._letters: LRU[Hashable, Labelling] = LRU(
+            self.max_labellings, LABELLING_BYTES, keep=2, lock=lock
+        )
         self._regions: LRU[tuple[int, bytes], LocalRegion] = LRU(
             None, REGION_STATES, keep=0, lock=lock
         )
@@ -523,10 +526,6 @@ class PlanningContext:
             lb = letter_blocks(self.hierarchy, cells.full(), n_letters)
         letters = self._letters
         kept = cells.kept_bytes
-        bound = self.max_labellings
-        if kept:  # the bound by count follows the arrays kept (two entries at least)
-            bound = max(2, min(bound, LABELLING_BYTES // kept))
-        letters.max_entries = bound
         # A dropped entry is freed at once: no guard refers to another (no cycles).
         return letters.put(
             key, Labelling(ref, cells, lb, self._lock), kept, replace=hit is not None
