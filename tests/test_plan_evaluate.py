@@ -278,6 +278,12 @@ def test_bad_policies_are_refused(e1: World) -> None:
         evaluate_policy(e1, task, {0: [0, 1, 2]}, e1.start, slip=SLIP)
     with pytest.raises(errors.InvalidArgumentError, match=r"policy\[0\]\[5\] is 6"):
         evaluate_policy(e1, task, {0: [0] * 5 + [6] + [0] * (e1.n_cells - 6)}, e1.start, slip=SLIP)
+    wrapping = np.zeros(e1.n_cells, dtype=np.uint64)
+    wrapping[7] = 2**64 - 1  # cast to int64 it would read -1, "no action"
+    with pytest.raises(
+        errors.InvalidArgumentError, match=r"policy\[0\]\[7\] is 18446744073709551615"
+    ):
+        evaluate_policy(e1, task, {0: wrapping}, e1.start, slip=SLIP)
     with pytest.raises(errors.InvalidArgumentError, match="expected a mapping"):
         evaluate_policy(e1, task, [[0] * e1.n_cells], e1.start, slip=SLIP)  # type: ignore[arg-type]
     with pytest.raises(errors.CellError):

@@ -84,6 +84,10 @@ class PolicyChain:
     failed: NDArray[np.bool_]
 
 
+#: Action ids of the worlds' moves (north, south, west, east, up, down).
+_N_ACTIONS = 6
+
+
 def _policy_table(policy: Policy, n_q: int, n_cells: int) -> NDArray[np.int64]:
     """The policy as an ``int64[n_q, n_cells]`` table, -1 where it has no action."""
     if not isinstance(policy, Mapping):
@@ -99,6 +103,14 @@ def _policy_table(policy: Policy, n_q: int, n_cells: int) -> NDArray[np.int64]:
             raise InvalidArgumentError(
                 f"policy[{int(q)}] has shape {actions.shape} and dtype {actions.dtype}, "
                 f"expected {n_cells} integer action ids (one per cell)"
+            )
+        # Checked before the cast to int64: an unsigned 2**64 - 1 would wrap to -1.
+        bad = np.flatnonzero((actions < -1) | (actions >= _N_ACTIONS))
+        if bad.size:
+            c = int(bad[0])
+            raise InvalidArgumentError(
+                f"policy[{int(q)}][{c}] is {int(actions[c])}, expected an action id in "
+                f"[0, {_N_ACTIONS}) or -1"
             )
         table[int(q)] = actions
     return table
@@ -186,14 +198,6 @@ def policy_chain(
     mdp = world.to_mdp(slip)
     n_q = int(task.delta.shape[0])
     table = _policy_table(policy, n_q, world.n_cells)
-    n_actions = 6
-    bad = (table < -1) | (table >= n_actions)
-    if bad.any():
-        q, c = np.argwhere(bad)[0]
-        raise InvalidArgumentError(
-            f"policy[{int(q)}][{int(c)}] is {int(table[q, c])}, expected an action id in "
-            f"[0, {n_actions}) or -1"
-        )
     used_world, rank = _used_world(mdp, table)
     product = task_product(used_world, task, start)
     state_ptr, row_ptr, col, prob = product.mdp.to_csr()
