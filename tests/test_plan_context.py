@@ -238,3 +238,23 @@ def test_level0_solvers_keep_one_start_copy(slip: float) -> None:
     del cells
     gc.collect()
     assert _copies_alive(n) == before
+
+
+def test_build_seconds_count_the_calling_threads_builds_only() -> None:
+    # A planning call reports the builds of its own thread: another thread building into
+    # the shared caches meanwhile adds nothing to it.
+    world = worlds.grid(3, 3, 2, 3)
+    ctx = PlanningContext(world)
+    seen: list[float] = []
+
+    def build() -> None:
+        ctx.local_room(0)
+        seen.append(ctx.build_seconds)
+
+    worker = threading.Thread(target=build)
+    worker.start()
+    worker.join()
+    assert seen and seen[0] > 0.0
+    assert ctx.build_seconds == 0.0
+    ctx.local_room(1)
+    assert ctx.build_seconds > 0.0

@@ -265,7 +265,8 @@ class PlanningContext:
         n_cells: number of free cells.
         max_local_states: the room cache's bound.
         max_labellings: the letter-blocks cache's bound.
-        build_seconds: seconds spent building the models here (block and room MDPs).
+        build_seconds: seconds the calling thread spent building the models here (block
+            and room MDPs).
     """
 
     def __init__(
@@ -293,7 +294,17 @@ class PlanningContext:
         self._regions: LRU[tuple[int, bytes], LocalRegion] = LRU(
             None, REGION_STATES, keep=0, lock=lock
         )
-        self.build_seconds = 0.0
+        # Per thread: a planning call reads the builds of its own thread only, also when
+        # other threads plan on the same world (and build into the shared caches) meanwhile.
+        self._built = threading.local()
+
+    @property
+    def build_seconds(self) -> float:
+        """Seconds this thread has spent building the models here (block and room MDPs)."""
+        return float(getattr(self._built, "seconds", 0.0))
+
+    def _add_build(self, seconds: float) -> None:
+        self._built.seconds = self.build_seconds + seconds
 
     def __reduce__(self) -> str | tuple[object, ...]:
         raise TypeError(
@@ -327,7 +338,7 @@ class PlanningContext:
             t0 = time.perf_counter()
             table = np.ascontiguousarray(self.hierarchy.graph(level).table, dtype=np.int32)
             mdp = self._block_mdps[level] = MDP.from_successors(table)
-            self.build_seconds += time.perf_counter() - t0
+            self._add_build(time.perf_counter() - t0)
         return mdp
 
     def local_room(self, room: int) -> LocalRoom:
@@ -368,7 +379,7 @@ class PlanningContext:
             room, cells, m, cells[:m], cells.tolist(), rooms, table, MDP.from_successors(table)
         )
         local = self._local.put(room, local, k)
-        self.build_seconds += time.perf_counter() - t0
+        self._add_build(time.perf_counter() - t0)
         return local
 
     def local_region(self, level: int, blocks: np.ndarray) -> LocalRegion:
@@ -416,7 +427,7 @@ class PlanningContext:
             a.setflags(write=False)
         got = LocalRegion(cells, table, MDP.from_successors(table))
         got = self._regions.put(key, got, int(cells.shape[0]))
-        self.build_seconds += time.perf_counter() - t0
+        self._add_build(time.perf_counter() - t0)
         return got
 
     def closure(self, level: int, seeds: np.ndarray, through: np.ndarray) -> np.ndarray:
