@@ -34,6 +34,7 @@ import numpy as np
 
 from apmdp import worlds
 from apmdp.mdp import MDP
+from apmdp.plan.context import context_of
 from apmdp.plan.result import PlanStats
 from apmdp.plan.solver import Hop, Solver, SolverSettings
 from apmdp.solve import (
@@ -48,38 +49,29 @@ from apmdp.solve import (
 )
 
 
-def room_model(succ: np.ndarray, rooms: np.ndarray, room: int) -> tuple[np.ndarray, np.ndarray]:
-    """A room's local successor table and the world cell of each local state."""
-    inside = np.flatnonzero(rooms == room)
-    cells = np.concatenate([inside, np.setdiff1d(np.unique(succ[inside]), inside)])
-    local = np.full(succ.shape[0], -1, dtype=np.int64)
-    local[cells] = np.arange(cells.size)
-    table = np.repeat(np.arange(cells.size)[:, None], succ.shape[1], axis=1)
-    table[: inside.size] = local[succ[inside]]
-    return table, cells.astype(np.int64)
-
-
 class Rooms:
-    """The local models of a world's rooms and random walks over the room graph."""
+    """The local models of a world's rooms and random walks over the room graph.
+
+    The planner's own room models (``context_of(world).local_room``) and the world's room
+    graph (``world.hierarchy.graph(1)``), so the bench times the hops AP-MDP solves.
+    """
 
     def __init__(self, world: str) -> None:
         w = worlds.get(world)
-        self.succ = np.asarray(w.successor_table(), dtype=np.int64)
+        ctx = context_of(w)
+        self.n_cells = w.n_cells
         self.rooms = np.asarray(w.room_index, dtype=np.int64)
         self.tables: dict[int, np.ndarray] = {}
         self.cells: dict[int, np.ndarray] = {}
         self.mdps: dict[int, MDP] = {}
-        for r in np.unique(self.rooms).tolist():
-            self.tables[r], self.cells[r] = room_model(self.succ, self.rooms, r)
-            self.mdps[r] = MDP.from_successors(self.tables[r])
-        pairs = np.unique(
-            np.stack([np.repeat(self.rooms, self.succ.shape[1]), self.rooms[self.succ].ravel()]),
-            axis=1,
-        )
+        for r in range(len(w.rooms)):
+            local = ctx.local_room(r)
+            self.tables[r] = np.ascontiguousarray(local.table, dtype=np.int32)
+            self.cells[r] = np.asarray(local.cells, dtype=np.int64)
+            self.mdps[r] = local.mdp
         self.adj: dict[int, list[int]] = {}
-        for a, b in pairs.T.tolist():
-            if a != b:
-                self.adj.setdefault(a, []).append(b)
+        for a, b in w.hierarchy.graph(1).edges.tolist():
+            self.adj.setdefault(a, []).append(b)
 
     def hop(self, room: int, room2: int) -> Hop:
         local_rooms = self.rooms[self.cells[room]]
@@ -92,7 +84,7 @@ class Rooms:
         rng = np.random.default_rng(seed)
         out: list[tuple[int, list[Hop]]] = []
         while len(out) < n:
-            cell = int(rng.integers(self.succ.shape[0]))
+            cell = int(rng.integers(self.n_cells))
             path = [int(self.rooms[cell])]
             for _ in range(k):
                 nxt = self.adj.get(path[-1], [])
