@@ -1,4 +1,6 @@
-"""The drone simulation: slips, re-planning, the paper's four commands, animations, CLI."""
+"""The drone simulation: slips, re-planning (``replan=True``), the paper's four commands,
+animations, CLI. Following the slippery plan's policy (the default with slip):
+tests/test_fly_policy.py."""
 
 from __future__ import annotations
 
@@ -36,6 +38,8 @@ def test_paper_commands_without_slip(command: str, formula: str, length: int) ->
     flight = fly(DRONE, formula)
     assert flight.outcome == "done" and flight.checked
     assert flight.plans == [length] and flight.slips == 0 and flight.replans == 0
+    assert flight.mode == "plan" and flight.expected_steps == length
+    assert flight.success_probability is None
     plan = apmdp.plan(DRONE, formula)
     assert flight.cells == plan.cells and flight.actions == plan.actions
     assert trajectory_holds(formula, flight.cells)
@@ -45,7 +49,9 @@ def test_paper_commands_without_slip(command: str, formula: str, length: int) ->
 def test_paper_commands_with_slips_replan(command: str, formula: str, length: int) -> None:
     outcomes = []
     for seed in range(8):
-        flight = fly(DRONE, formula, slip=0.3, seed=seed)
+        flight = fly(DRONE, formula, slip=0.3, seed=seed, replan=True)
+        assert flight.mode == "replan" and flight.success_probability is None
+        assert flight.expected_steps is None
         outcomes.append(flight.outcome)
         cells = flight.cells
         # the recorded moves are what happened: they replay in the world
@@ -64,12 +70,14 @@ def test_paper_commands_with_slips_replan(command: str, formula: str, length: in
             assert flight.steps[-1].move.slipped
             assert not trajectory_holds(formula, cells)
     assert "done" in outcomes
-    assert any(fly(DRONE, formula, slip=0.3, seed=s).replans > 0 for s in range(8))
+    assert any(fly(DRONE, formula, slip=0.3, seed=s, replan=True).replans > 0 for s in range(8))
 
 
 def test_violation_by_a_slip_is_reported() -> None:
-    # the only 4-move path to the blue room runs through landmark 2
-    results = [fly(DRONE, "F blue_room & G !landmark_2", slip=0.5, seed=s) for s in range(12)]
+    # the only 4-move path to the blue room runs through landmark 2 (the slip-free plans
+    # pass beside it; the slippery plan's policy keeps away from it)
+    task = "F blue_room & G !landmark_2"
+    results = [fly(DRONE, task, slip=0.5, seed=s, replan=True) for s in range(12)]
     violated = [f for f in results if f.outcome == "violated"]
     assert violated, [f.outcome for f in results]
     for f in violated:
@@ -142,7 +150,8 @@ def test_cli_fly_json_and_exit_codes(capsys: pytest.CaptureFixture[str]) -> None
     assert code == 0 and err == ""
     assert doc["outcome"] == "done" and doc["checked"] and doc["world"] == "drone"
     assert doc["cells"][0] == [1, 1, 1] and len(doc["steps"]) == len(doc["cells"]) - 1
-    code = main(["fly", "--ltl", "F blue_room & G !landmark_2", "--slip", "0.5", "--seed", "1"])
+    argv = ["fly", "--ltl", "F blue_room & G !landmark_2", "--slip", "0.5", "--seed", "1"]
+    code = main([*argv, "--replan"])
     out, err = capsys.readouterr()
     assert code == 1 and "SLIPPED" in out
     assert err.count("\n") == 1 and "violated" in err
@@ -175,7 +184,7 @@ def test_replans_start_from_the_cell_and_the_automaton_state(
         return real_plan(world, task, **kwargs)
 
     monkeypatch.setattr(flight_module, "plan", recording_plan)
-    flights = [fly(DRONE, formula, slip=0.3, seed=s) for s in range(8)]
+    flights = [fly(DRONE, formula, slip=0.3, seed=s, replan=True) for s in range(8)]
     replanned = [f for f in flights if f.replans > 0 and f.outcome == "done"]
     assert replanned
     task = apmdp.task(DRONE, formula)
@@ -207,7 +216,7 @@ def test_fly_takes_a_task_and_tracks_no_formula(monkeypatch: pytest.MonkeyPatch)
 
     monkeypatch.setattr(ltl, "progress", forbidden, raising=False)
     task = apmdp.task(DRONE, "!landmark_2 U blue_room")
-    flight = fly(DRONE, task, slip=0.3, seed=1)
+    flight = fly(DRONE, task, slip=0.3, seed=1, replan=True)
     assert flight.outcome == "done" and flight.checked and flight.replans > 0
     assert flight.formula == "!landmark_2 U blue_room"
     assert flight.to_dict()["automaton_state"] == task.accepting

@@ -1,9 +1,12 @@
-"""``apmdp fly``: fly a command on the simulated drone, re-planning after slips.
+"""``apmdp fly``: fly a command on the simulated drone.
 
-Prints the trajectory step by step (slips and re-plans marked) and the outcome; writes an
-animation with ``--gif`` or ``--html``. Exit status: 0 when the task was done (and the
-flown trajectory passed the check), 1 when it was not (violated by a slip, no plan, step
-budget), 2 on bad input.
+With slip the slippery plan's policy is followed, wherever a slip carries the drone (no
+re-plan; ``--replan``: slip-free plans, re-planned after each slip). Prints the policy's
+exact success probability and expected moves, the trajectory step by step (slips and
+re-plans marked) and the outcome; writes an animation with ``--gif`` or ``--html``. Exit
+status: 0 when the task was done (and the flown trajectory passed the check), 1 when it
+was not (violated by a slip, no plan, no action of the policy, step budget), 2 on bad
+input.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from typing import Any
 
 from apmdp.cli_plan import (
     Output,
+    _policy_line,
     add_command,
     add_planner_arguments,
     add_task_arguments,
@@ -50,6 +54,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
         seed=args.seed,
         start=start,
         max_steps=args.max_steps,
+        replan=args.replan,
         **planner_options(args),
     )
     outputs: list[Output] = []
@@ -79,6 +84,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
             "world": world.name,
             "slip": world.slip if args.slip is None else args.slip,
             "seed": args.seed,
+            "max_steps": args.max_steps,
             **flight.to_dict(),
         }
         print(json.dumps(doc, indent=1))
@@ -90,6 +96,9 @@ def _cmd_fly(args: argparse.Namespace) -> int:
             print(f"understood {source.understood_as}")
         slip = world.slip if args.slip is None else args.slip
         print(f"arena     {world.name}, slip {slip}, seed {args.seed}")
+        if flight.mode == "policy" and flight.success_probability is not None:
+            line = _policy_line(flight.success_probability, flight.expected_steps)
+            print(f"policy    {line}; followed without re-planning")
         floors = {n for n in world.places if world.places[n].floors}
         for k, cell in enumerate(flight.cells):
             names = sorted(n for n in world.label(cell) if n in world.places and n not in floors)
@@ -115,9 +124,11 @@ def register_fly(sub: Subparsers) -> None:
     p = add_command(
         sub,
         "fly",
-        "fly a command on the simulated drone (slips, re-planning)",
-        "Plan, then execute step by step on a simulated drone; after a slip, re-plan from "
-        "where it is. Exit status: 0 done, 1 not done, 2 bad input.",
+        "fly a command on the simulated drone (slips, the slippery plan's policy)",
+        "Plan, then execute step by step on a simulated drone. With slip the plan's policy "
+        "over (cell, automaton state) is followed wherever a slip carries the drone, with no "
+        "re-plan (--replan: slip-free plans, re-planned after each slip). Exit status: 0 "
+        "done, 1 not done, 2 bad input.",
     )
     add_task_arguments(p, default_world="drone")
     add_planner_arguments(p)
@@ -126,6 +137,12 @@ def register_fly(sub: Subparsers) -> None:
     )
     p.add_argument("--seed", type=int, default=None, help="seed of the slips")
     p.add_argument("--max-steps", type=int, default=1000, help="step budget of the flight")
+    p.add_argument(
+        "--replan",
+        action="store_true",
+        help="with slip: fly slip-free plans and re-plan after each slip, instead of "
+        "following the slippery plan's policy",
+    )
     p.add_argument("--json", action="store_true", help="print the flight as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--gif", type=Path, metavar="FILE", help="write an animated GIF")

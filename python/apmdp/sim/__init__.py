@@ -1,7 +1,8 @@
-"""Drone simulation: fly a task step by step, slipping and re-planning.
+"""Drone simulation: fly a task step by step, slipping.
 
 - :class:`SimulatedDrone`: one cell per action, slips by the world's slip model.
-- :func:`fly`: plan, execute, re-plan from where the drone is after a slip.
+- :func:`fly`: plan, then execute (the slippery plan's policy, or re-plans after slips).
+- :func:`fly_policy`: fly the policy of a plan already made.
 - :func:`save_gif`, :func:`save_flight_html`: animations of a flight.
 """
 
@@ -9,7 +10,7 @@ from __future__ import annotations
 
 from apmdp.sim.animate import flight_frames, save_flight_html, save_gif
 from apmdp.sim.drone import Move, SimulatedDrone
-from apmdp.sim.flight import Flight, FlightStep, fly
+from apmdp.sim.flight import Flight, FlightStep, fly, fly_policy
 
 __all__ = [
     "Flight",
@@ -18,6 +19,7 @@ __all__ = [
     "SimulatedDrone",
     "flight_frames",
     "fly",
+    "fly_policy",
     "save_flight_html",
     "save_gif",
 ]

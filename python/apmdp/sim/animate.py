@@ -23,7 +23,12 @@ def step_text(flight: Flight, k: int) -> str:
     """A line describing frame k of a flight (0 = the start)."""
     if k == 0:
         first = flight.plans[0] if flight.plans else None
-        plan = f"; plan of {first} moves" if first is not None else "; no plan"
+        if first is None:
+            plan = "; no plan"
+        elif flight.mode == "policy":
+            plan = "; following the slippery plan's policy (no re-plan)"
+        else:
+            plan = f"; plan of {first} moves"
         return f"start {flight.start}{plan}"
     step = flight.steps[k - 1]
     m = step.move
