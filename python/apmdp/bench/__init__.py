@@ -2,7 +2,9 @@
 
 - :func:`generate_tasks`: the paper's templates and proposition sampling, with a seed.
 - :func:`run_benchmark`: AP-MDP, AP-MDP level 0 and P-MDP on the same tasks, rows saved
-  as they finish, ``summary.json`` / ``summary.md`` and the paper's figures as PNG.
+  as they finish, ``summary.json`` / ``summary.md`` and the paper's figures as PNG; with
+  ``slip=P`` on the slippery world, each policy's exact expected steps, success
+  probability and gap to P-MDP's optimum beside them.
 - :func:`replay_reference`: the reference's 105 tasks, our lengths and backups beside theirs.
 - :func:`run_scaling`: time and peak memory against world size (a subprocess per size and
   planner), a table and a log-log plot.

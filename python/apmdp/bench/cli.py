@@ -58,7 +58,22 @@ def _positive(text: str) -> int:
     return v
 
 
+def _slip(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{quote(text)} is not a number (a slip probability in [0, 2/3))"
+        ) from None
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
+    if args.slip is not None and (args.reference is not None or args.scaling):
+        which = "--reference" if args.reference is not None else "--scaling"
+        raise InvalidArgumentError(
+            f"--slip {args.slip:g} applies to a random-task run only: {which} runs "
+            "deterministic worlds (leave --slip out, or run without it)"
+        )
     levels = (1, 2) if args.high_level else (0, 1, 2)
     options = _plan_options(args)
     progress = not args.quiet
@@ -125,6 +140,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             address=args.address,
             world_spec=args.world,
             figures=not args.no_figures,
+            slip=args.slip,
             **shared,
         )
     except KeyboardInterrupt:
@@ -141,6 +157,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         f"{s['faster']}, fewer backups in {s['fewer_backups']}"
         + (f" (paper: {paper['faster']}/{paper['fewer_backups']} of 100)" if paper else "")
     )
+    from apmdp.bench.summary import slip_lines
+
+    for line in slip_lines(s):
+        print(line)
     print(f"-> {Path(args.out) / 'summary.md'}")
     return 0
 
@@ -165,6 +185,12 @@ def register_bench(sub: Any) -> None:
         help="e1, e2, drone, grid:RXxRYxF:S[:shaft|stairs|open] or a world file (default e2)",
     )
     p.add_argument("--tasks", type=_positive, default=100, help="number of tasks (default 100)")
+    p.add_argument(
+        "--slip",
+        type=_slip,
+        help="slip probability in [0, 2/3) every method plans with (default: the world's); "
+        "records each policy's exact expected steps, success probability and gap to P-MDP",
+    )
     p.add_argument("--seed", type=int, default=0, help="task seed (default 0)")
     p.add_argument(
         "--objective",

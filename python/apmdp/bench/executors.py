@@ -152,6 +152,7 @@ class Execution:
         world_spec: the world's spec (see :func:`~apmdp.bench.worldspec.load_world`):
             workers rebuild the world from it; without it they get the world's file data.
         repeat: plan each task this many times per method and keep the fastest time.
+        slip: the slip every method plans with (``None``: the world's own).
     """
 
     methods: tuple[str, ...]
@@ -162,6 +163,7 @@ class Execution:
     address: str | None = None
     world_spec: str | None = None
     repeat: int = 1
+    slip: float | None = None
 
 
 def execute(world: Any, tasks: Sequence[BenchTask], how: Execution) -> Results:
@@ -187,7 +189,7 @@ def execute(world: Any, tasks: Sequence[BenchTask], how: Execution) -> Results:
         raise InvalidArgumentError(f"address {address!r} given but the executor is {executor!r}")
     if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
         raise InvalidArgumentError(f"repeat is {repeat!r}, expected a positive int")
-    args = (tuple(how.methods), how.objective, dict(how.options), repeat)
+    args = (tuple(how.methods), how.objective, dict(how.options), repeat, how.slip)
     if executor == "ray":
         return _ray(_payload(world, how.world_spec), tasks, args, jobs, address)
     if jobs == 1:

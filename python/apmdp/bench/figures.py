@@ -1,5 +1,8 @@
 """The paper's figures redrawn: cumulative histograms of time, backups and AP/P ratios.
 
+A slippery run adds :data:`SLIP_FIGURE`: each method's exact expected steps against
+P-MDP's optimum per task (with the line y = x), and the distribution of the gaps.
+
 matplotlib is imported lazily with the Agg backend (no display needed); every PNG is
 written to a temporary name and renamed.
 """
@@ -14,10 +17,12 @@ from typing import Any
 from apmdp.bench.files import write_bytes_atomic
 from apmdp.errors import MissingDependencyError
 
-__all__ = ["FIGURES", "plot_run", "plot_scaling"]
+__all__ = ["FIGURES", "SLIP_FIGURE", "plot_run", "plot_scaling", "plot_slip"]
 
 #: File names of a run's figures.
 FIGURES = ("cdf_time.png", "cdf_backups.png", "cdf_ratios.png")
+#: File name of a slippery run's figure of the gaps (beside :data:`FIGURES`).
+SLIP_FIGURE = "slip_gap.png"
 _LABEL = {"apmdp": "AP-MDP", "pmdp": "P-MDP", "apmdp-level0": "AP-MDP level 0"}
 
 
@@ -129,6 +134,77 @@ def plot_run(
     plt.close(fig)
     written.append(out_dir / FIGURES[2])
     return written
+
+
+def plot_slip(
+    rows: Sequence[Mapping[str, Any]],
+    methods: Sequence[str],
+    out_dir: Path,
+    *,
+    title: str,
+    baseline: str = "pmdp",
+) -> Path:
+    """Draw a slippery run's gaps to the optimum into ``out_dir`` / :data:`SLIP_FIGURE`.
+
+    Left: per task, each method's exact expected steps against the baseline's (the
+    optimum), with the line y = x (on it: optimal). Right: the cumulative distribution of
+    the rows' ``gap`` per method. Tasks where either expectation is infinite (success
+    probability below 1) or the gap is undefined are left out; the legend counts the rest.
+
+    Args:
+        rows: the run's rows (with the slip columns).
+        methods: the methods, in legend order.
+        out_dir: the output folder.
+        title: a title naming the run.
+        baseline: the method whose expected steps are the optimum.
+
+    Returns:
+        The path written.
+    """
+    plt = _pyplot()
+    by_task: dict[int, dict[str, Mapping[str, Any]]] = {}
+    for r in rows:
+        by_task.setdefault(int(r["task"]), {})[str(r["method"])] = r
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4.2))
+    low, high = float("inf"), 0.0
+    markers = iter("ox^sv+D*")
+    for m in methods:
+        if m == baseline:
+            continue
+        marker = next(markers, "o")
+        pts = [
+            (float(t[baseline]["expected_steps"]), float(t[m]["expected_steps"]))
+            for t in by_task.values()
+            if m in t and baseline in t and t[m].get("gap") is not None
+        ]
+        if pts:
+            xs, ys = zip(*pts, strict=True)
+            label = f"{_LABEL.get(m, m)} (n={len(pts)})"
+            left.scatter(xs, ys, s=16, alpha=0.7, marker=marker, label=label)
+            low, high = min(low, *xs, *ys), max(high, *xs, *ys)
+        gaps = [
+            100.0 * float(r["gap"]) for r in rows if r["method"] == m and r.get("gap") is not None
+        ]
+        _cdf(right, gaps, _LABEL.get(m, m))
+    if high > 0:
+        left.plot(
+            [low, high], [low, high], color="grey", linestyle="--", linewidth=1, label="y = x"
+        )
+    left.set_xlabel(f"{_LABEL.get(baseline, baseline)}: expected steps (the optimum)")
+    left.set_ylabel("the method's policy: expected steps")
+    right.axvline(0.0, color="grey", linestyle="--", linewidth=1)
+    right.set_ylim(0, 1.02)
+    right.set_xlabel(f"gap to {_LABEL.get(baseline, baseline)}'s expected steps [%]")
+    right.set_ylabel("fraction of tasks")
+    for ax in (left, right):
+        ax.grid(True, alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+    fig.suptitle(title, fontsize=9)
+    path = out_dir / SLIP_FIGURE
+    _save(fig, path)
+    plt.close(fig)
+    return path
 
 
 def plot_scaling(table: Sequence[Mapping[str, Any]], path: Path, *, title: str) -> Path:

@@ -25,6 +25,7 @@ __all__ = [
     "LOCK_NAME",
     "MAX_RUN_FILE_BYTES",
     "ROW_COLUMNS",
+    "SLIP_COLUMNS",
     "output_folder",
     "read_json",
     "read_rows",
@@ -62,6 +63,12 @@ ROW_COLUMNS: tuple[str, ...] = (
     "fallbacks",
     "note",
 )
+#: Columns a slippery run (``slip > 0``) adds after :data:`ROW_COLUMNS`: the exact
+#: ``expected_steps`` and ``success_probability`` of the method's policy
+#: (:class:`~apmdp.plan.result.PlanResult`), the ``gap`` of its expected steps to P-MDP's
+#: optimum (:func:`apmdp.bench.summary.gap`) and ``seconds_evaluate``, the time of the exact
+#: evaluation (not in ``seconds``).
+SLIP_COLUMNS: tuple[str, ...] = ("expected_steps", "success_probability", "gap", "seconds_evaluate")
 _INT = ("task", "min_level", "optimal_length", "length", "backups", "backups_paper", "solves")
 _FLOAT = ("seconds", "seconds_total")
 
@@ -91,13 +98,24 @@ def write_json_atomic(path: str | os.PathLike[str], data: Any) -> None:
     write_text_atomic(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
 
 
-def write_rows(path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]]) -> None:
-    """Write benchmark rows as CSV (:data:`ROW_COLUMNS`) atomically."""
+def write_rows(
+    path: str | os.PathLike[str],
+    rows: Iterable[Mapping[str, Any]],
+    columns: Sequence[str] = ROW_COLUMNS,
+) -> None:
+    """Write benchmark rows as CSV atomically.
+
+    Args:
+        path: the file.
+        rows: the rows.
+        columns: the columns, in order (:data:`ROW_COLUMNS`, followed by
+            :data:`SLIP_COLUMNS` in a slippery run).
+    """
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(ROW_COLUMNS), lineterminator="\n")
+    w = csv.DictWriter(buf, fieldnames=list(columns), lineterminator="\n")
     w.writeheader()
     for r in rows:
-        w.writerow({k: _cell(r.get(k)) for k in ROW_COLUMNS})
+        w.writerow({k: _cell(r.get(k)) for k in columns})
     write_text_atomic(path, buf.getvalue())
 
 
@@ -109,19 +127,24 @@ def _cell(v: Any) -> Any:
     return v
 
 
-def read_rows(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
-    """Read a ``tasks.csv`` written by :func:`write_rows`.
+def read_rows(
+    path: str | os.PathLike[str], columns: Sequence[str] = ROW_COLUMNS
+) -> list[dict[str, Any]]:
+    """Read a ``tasks.csv`` written by :func:`write_rows` (``columns``: those it must have).
 
     Raises:
         InvalidArgumentError: the file is unreadable, too large, not UTF-8, lacks columns,
             has a malformed line or value (named), or its last line is torn (no end of
             line: :func:`read_rows_torn` drops it instead).
     """
-    return read_rows_torn(path, drop_torn=False)[0]
+    return read_rows_torn(path, drop_torn=False, columns=columns)[0]
 
 
 def read_rows_torn(
-    path: str | os.PathLike[str], *, drop_torn: bool = True
+    path: str | os.PathLike[str],
+    *,
+    drop_torn: bool = True,
+    columns: Sequence[str] = ROW_COLUMNS,
 ) -> tuple[list[dict[str, Any]], int | None]:
     """Read a ``tasks.csv``, dropping a torn last line (one cut before its end of line).
 
@@ -132,6 +155,9 @@ def read_rows_torn(
     Args:
         path: the file.
         drop_torn: drop a torn last line (else it is an error).
+        columns: the columns the file must have (a slippery run's:
+            :data:`ROW_COLUMNS` and :data:`SLIP_COLUMNS`); those of :data:`SLIP_COLUMNS`
+            it has are read as numbers.
 
     Returns:
         ``(rows, line number of the dropped torn line or None)``.
@@ -172,7 +198,7 @@ def read_rows_torn(
             raise InvalidArgumentError(f"{where} is empty: it has no header line")
         return [], torn_line
     header = records[0][1]
-    missing = [c for c in ROW_COLUMNS if c not in header]
+    missing = [c for c in columns if c not in header]
     if missing:
         raise InvalidArgumentError(f"{where}: missing columns {missing}")
     rows = []
@@ -192,6 +218,9 @@ def _parse_row(where: str, line: int, r: Mapping[str, str]) -> dict[str, Any]:
             out[k] = int(r[k]) if r[k] != "" else None
         for k in _FLOAT:
             out[k] = float(r[k]) if r[k] != "" else None
+        for k in SLIP_COLUMNS:
+            if k in r:
+                out[k] = float(r[k]) if r[k] != "" else None
         out["propositions"] = json.loads(r["propositions"]) if r["propositions"] else {}
         out["fallbacks"] = int(r["fallbacks"]) if r["fallbacks"] != "" else 0
     except (ValueError, RecursionError) as exc:

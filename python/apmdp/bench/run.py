@@ -12,7 +12,14 @@ Files in the output folder (all written atomically):
 - ``.apmdp-bench.lock``: held (``fcntl.flock``) while a run writes into the folder; a
   second run on the same folder is refused at once instead of redoing the same work.
 - ``summary.json``, ``summary.md``: see :mod:`apmdp.bench.summary`.
-- ``cdf_time.png``, ``cdf_backups.png``, ``cdf_ratios.png``: see :mod:`apmdp.bench.figures`.
+- ``cdf_time.png``, ``cdf_backups.png``, ``cdf_ratios.png`` and, in a slippery run,
+  ``slip_gap.png``: see :mod:`apmdp.bench.figures`.
+
+A slippery run (``slip > 0``) records ``slip`` in ``run.json`` (a run without the key
+has slip 0: a resumed run must have the same), writes the
+:data:`~apmdp.bench.files.SLIP_COLUMNS` after the usual columns of ``tasks.csv``, and
+its summary has a ``slip`` section; with slip 0 the files are those of a deterministic
+run.
 """
 
 from __future__ import annotations
@@ -32,6 +39,8 @@ import numpy as np
 from apmdp._messages import quote
 from apmdp.bench.executors import Execution, execute
 from apmdp.bench.files import (
+    ROW_COLUMNS,
+    SLIP_COLUMNS,
     ordered,
     output_folder,
     read_json,
@@ -60,7 +69,11 @@ RESUME_KEYS = (
     "levels",
     "plan_options",
     "repeat",
+    "slip",
 )
+#: The value of a setting missing from a ``run.json`` (written before the setting existed,
+#: or left out when it has this value).
+_SETTING_DEFAULTS: dict[str, Any] = {"slip": 0.0}
 
 
 @dataclass
@@ -128,6 +141,15 @@ def _source_version() -> str | None:
     return f"{apmdp.__version__} ({head.stdout.strip()}{mark})"
 
 
+def _setting(settings: Mapping[str, Any], key: str) -> Any:
+    return settings.get(key, _SETTING_DEFAULTS.get(key))
+
+
+def _columns(settings: Mapping[str, Any]) -> tuple[str, ...]:
+    """The columns of the run's ``tasks.csv``."""
+    return ROW_COLUMNS + SLIP_COLUMNS if _setting(settings, "slip") > 0 else ROW_COLUMNS
+
+
 def _finish(
     out: Path,
     rows: list[dict[str, Any]],
@@ -141,13 +163,17 @@ def _finish(
     write_text_atomic(out / "summary.md", summary_markdown(summary))
     drawn: list[Path] = []
     if figures and rows:
-        from apmdp.bench.figures import plot_run
+        from apmdp.bench.figures import plot_run, plot_slip
 
+        slip = _setting(settings, "slip")
         title = (
             f"{settings['world']}: {summary['n_tasks']} tasks, objective "
             f"{settings['objective']}, levels {settings['levels']}, seed {settings['seed']}"
+            + (f", slip {slip:g}" if slip > 0 else "")
         )
         drawn = plot_run(rows, methods, out, title=title)
+        if slip > 0:
+            drawn.append(plot_slip(rows, methods, out, title=title))
     return BenchRun(out, rows, summary, drawn)
 
 
@@ -171,6 +197,7 @@ def run_benchmark(
     figures: bool = True,
     repeat: int = 1,
     taskset: TaskSet | None = None,
+    slip: float | None = None,
 ) -> BenchRun:
     """Generate tasks, plan each with every method, and write the run's files.
 
@@ -197,19 +224,29 @@ def run_benchmark(
             (timings of millisecond tasks on a busy machine are noisy).
         taskset: tasks generated beforehand for this world with these ``n_tasks``, ``seed``,
             ``templates`` and ``levels`` (e.g. shared by several runs); default: generated.
+        slip: the slip probability every method plans with, in ``[0, 2/3)`` as
+            :func:`apmdp.plan` takes it (``None``: the world's own). The tasks are the
+            same as without it (drawn on the deterministic world). With ``slip > 0`` each
+            row records the policy's exact ``expected_steps`` and ``success_probability``
+            and its ``gap`` to P-MDP's optimum, the summary gains a ``slip`` section (see
+            :func:`~apmdp.bench.summary.summarize`) and the figures ``slip_gap.png``.
 
     Returns:
         The :class:`BenchRun`. On ``KeyboardInterrupt`` the finished rows, an incomplete
         summary and the figures are written before the interrupt propagates.
 
     Raises:
-        InvalidArgumentError: a bad option, an unknown method, or a folder holding another
-            run (or, with ``resume``, a run with other settings, or a damaged ``run.json``
-            or ``tasks.csv``).
+        InvalidArgumentError: a bad option (a slip that is not a number in ``[0, 2/3)``,
+            named), an unknown method, or a folder holding another run (or, with
+            ``resume``, a run with other settings, a slip among them, or a damaged
+            ``run.json`` or ``tasks.csv``).
         OutputFileError: ``out_dir`` is not a folder, or another run holds its lock.
     """
     from apmdp.plan import METHODS
+    from apmdp.plan.options import PlanOptions
 
+    # the planner's own check of a slip (a number in [0, 2/3)), before anything is drawn
+    slip_value = PlanOptions.of(slip=world.slip if slip is None else slip).slip
     methods = tuple(methods)
     if not methods or any(m not in METHODS for m in methods) or len(set(methods)) != len(methods):
         raise InvalidArgumentError(
@@ -252,15 +289,21 @@ def run_benchmark(
                 "infeasible": taskset.rejected_infeasible,
             },
             "time_metric": (
-                "stats.seconds total minus the independent plan check; fastest of `repeat`; "
-                "task alphabet precomputed, method order rotated per task"
+                "stats.seconds total minus the independent plan check"
+                + (" and the exact evaluation (seconds_evaluate)" if slip_value > 0 else "")
+                + "; fastest of `repeat`; task alphabet precomputed, method order rotated "
+                "per task"
             ),
             "backup_metric": "stats.backups (Bellman updates of one state); paper count beside",
             "apmdp": _source_version(),
             "python": platform.python_version(),
             "machine": f"{platform.machine()} {platform.system()}, {os.cpu_count()} CPUs",
         }
-        how = Execution(methods, objective, options, jobs, executor, address, world_spec, repeat)
+        if slip_value > 0:  # absent: slip 0, the files of a deterministic run
+            settings["slip"] = slip_value
+        how = Execution(
+            methods, objective, options, jobs, executor, address, world_spec, repeat, slip_value
+        )
         return _run_locked(
             world, out, taskset, settings, how, resume=resume, progress=progress, figures=figures
         )
@@ -285,17 +328,17 @@ def _resume_rows(
                 f"cannot resume {quote(out)}: run.json holds a {type(old).__name__}, "
                 "not the run's settings"
             )
-        diff = [k for k in RESUME_KEYS if old.get(k) != settings.get(k)]
+        diff = [k for k in RESUME_KEYS if _setting(old, k) != _setting(settings, k)]
         if diff:
             detail = ", ".join(
-                f"{k}: {quote(old.get(k))} vs {quote(settings.get(k))}" for k in diff
+                f"{k}: {quote(_setting(old, k))} vs {quote(_setting(settings, k))}" for k in diff
             )
             raise InvalidArgumentError(
                 f"cannot resume {quote(out)}: settings differ in {', '.join(diff)} ({detail})"
             )
     if not tasks_csv.exists():
         return []
-    rows, torn = read_rows_torn(tasks_csv)
+    rows, torn = read_rows_torn(tasks_csv, columns=_columns(settings))
     if torn is not None:
         print(
             f"apmdp bench: warning: {quote(tasks_csv)} line {torn} is torn (cut before its "
@@ -318,6 +361,7 @@ def _run_locked(
     figures: bool,
 ) -> BenchRun:
     methods = how.methods
+    columns = _columns(settings)
     rows = _resume_rows(out, settings, methods, resume)
     write_json_atomic(out / "run.json", settings)
     write_json_atomic(out / "tasks.json", taskset.to_json())
@@ -334,13 +378,13 @@ def _run_locked(
         for _, task_rows in results:
             rows.extend(task_rows)
             rows = ordered(rows, methods)
-            write_rows(out / "tasks.csv", rows)
+            write_rows(out / "tasks.csv", rows, columns)
             bar.update(1)
     except KeyboardInterrupt:
         bar.close()
-        write_rows(out / "tasks.csv", rows)
+        write_rows(out / "tasks.csv", rows, columns)
         _finish(out, rows, methods, settings, figures)
         raise
     bar.close()
-    write_rows(out / "tasks.csv", rows)
+    write_rows(out / "tasks.csv", rows, columns)
     return _finish(out, rows, methods, settings, figures)

@@ -10,25 +10,35 @@ from apmdp.bench.tasks import BenchTask
 
 __all__ = ["run_task", "warm_up"]
 
-_WARM: set[tuple[int, str, str]] = set()
+_WARM: set[tuple[int, str, str, float]] = set()
 
 
-def warm_up(world: Any, methods: Sequence[str], objective: str, options: Mapping[str, Any]) -> None:
-    """Plan one small task per method once per process and world, and discard it.
+def warm_up(
+    world: Any,
+    methods: Sequence[str],
+    objective: str,
+    options: Mapping[str, Any],
+    slip: float | None = None,
+) -> None:
+    """Plan one small task per method once per process, world and slip, and discard it.
 
     The first call of a planner in a process builds the world's cached arrays (level-0
     MDP, room and floor graphs); without this the first task of a run would carry that
-    one-off cost for whichever method happens to run first.
+    one-off cost for whichever method happens to run first. ``slip``: as
+    :func:`run_task`'s.
     """
     import apmdp.plan
 
+    slip = float(world.slip if slip is None else slip)
     rooms = list(world.rooms)
     target = next((r for r in rooms if r != world.room_of(world.start)), rooms[0])
     for method in methods:
-        key = (id(world), method, objective)
+        key = (id(world), method, objective, slip)
         if key in _WARM:
             continue
-        apmdp.plan.plan(world, f"F room_{target}", method=method, objective=objective, **options)
+        apmdp.plan.plan(
+            world, f"F room_{target}", method=method, objective=objective, slip=slip, **options
+        )
         _WARM.add(key)
 
 
@@ -39,8 +49,16 @@ def run_task(
     objective: str,
     options: Mapping[str, Any],
     repeat: int = 1,
+    slip: float | None = None,
 ) -> list[dict[str, Any]]:
     """Plan ``task`` with each method and return one row per method (see ``ROW_COLUMNS``).
+
+    ``slip``: the slip every method plans with (``None``: the world's own). With
+    ``slip > 0`` each row also has the :data:`~apmdp.bench.files.SLIP_COLUMNS`: the
+    policy's exact ``expected_steps`` and ``success_probability``, the ``gap`` to
+    P-MDP's row (:func:`~apmdp.bench.summary.add_gaps`) and ``seconds_evaluate``, the
+    time of the exact evaluation, which ``seconds`` leaves out as it leaves out the
+    independent check.
 
     Fairness between methods: the task's alphabet over the world (``world.letter_layout``,
     and ``world.letters`` when a method other than AP-MDP reads it: caches every method
@@ -52,10 +70,12 @@ def run_task(
     A planner exception (a bug, e.g. a failed plan check) does not stop the benchmark: it
     becomes a row with status ``"error"`` and the message in ``note``.
     """
+    from apmdp.bench.summary import add_gaps
     from apmdp.ltl import parse
 
+    slip = float(world.slip if slip is None else slip)
     try:
-        warm_up(world, methods, objective, options)
+        warm_up(world, methods, objective, options, slip)
         props = sorted(parse(task.formula).propositions)
         # What the methods read: AP-MDP the letters per room (the layout), the others the
         # letter of every cell (world-sized: 400 MB at 10^8 cells, kept by the world).
@@ -69,8 +89,11 @@ def run_task(
         pass
     k = task.index % len(methods)
     order = list(methods[k:]) + list(methods[:k])
-    by_method = {m: _run_method(world, task, m, objective, options, repeat) for m in order}
-    return [by_method[m] for m in methods]
+    by_method = {m: _run_method(world, task, m, objective, options, repeat, slip) for m in order}
+    rows = [by_method[m] for m in methods]
+    if slip > 0:
+        add_gaps(rows)
+    return rows
 
 
 def _run_method(
@@ -80,6 +103,7 @@ def _run_method(
     objective: str,
     options: Mapping[str, Any],
     repeat: int,
+    slip: float,
 ) -> dict[str, Any]:
     import apmdp.plan
 
@@ -98,7 +122,7 @@ def _run_method(
         t0 = time.perf_counter()
         try:
             res = apmdp.plan.plan(
-                world, task.formula, method=method, objective=objective, **options
+                world, task.formula, method=method, objective=objective, slip=slip, **options
             )
         except KeyboardInterrupt:
             raise
@@ -112,7 +136,8 @@ def _run_method(
             return row
         st = res.stats
         total = float(st.seconds.get("total", time.perf_counter() - t0))
-        planning = max(total - float(st.seconds.get("check", 0.0)), 0.0)
+        measured = float(st.seconds.get("check", 0.0)) + float(st.seconds.get("evaluate", 0.0))
+        planning = max(total - measured, 0.0)
         if best is None or planning < best[0]:
             best = (planning, total, res)
     assert best is not None
@@ -129,4 +154,10 @@ def _run_method(
         fallbacks=len(st.fallbacks),
         note=st.note,
     )
+    if slip > 0:
+        row.update(
+            expected_steps=res.expected_steps,
+            success_probability=res.success_probability,
+            seconds_evaluate=float(st.seconds.get("evaluate", 0.0)),
+        )
     return row
