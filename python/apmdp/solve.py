@@ -4,7 +4,12 @@ Objectives (by name, :class:`Objective`):
 
 * ``steps``: minimum expected total cost (one per action unless the MDP has costs) to reach
   the target. Computed on the states that reach the target with probability 1 (graph
-  analysis first); the others get ``inf``. Exact in deterministic worlds.
+  analysis first); the others get ``inf``. Exact in deterministic worlds. Lexicographic
+  where the target is reached with a probability strictly between 0 and 1: those states get
+  a policy too, the one that maximises the probability of reaching the target first and then
+  minimises the expected cost until the run ends (at a target, an avoid state or a state
+  from which the target is unreachable); the result's ``probability`` and
+  ``steps_to_end`` give both numbers per state.
 * ``reach``: maximum probability of reaching the target.
 * ``discounted``: maximum expected discounted reward,
   ``Q(s, a) = reward[row] + sum_s' p(s'|s,a) (arrival_reward[s'] + gamma V(s'))``; target
@@ -186,7 +191,8 @@ class SolveResult:
             start); ``inf`` for ``steps`` states that cannot reach the target with
             probability 1 (and for avoid states); 0 for terminal states of ``discounted``.
         policy: Chosen action per state (int32), lowest index among the best; -1 for
-            terminal, unsolvable and unconsidered states.
+            terminal, unsolvable and unconsidered states (with ``steps``: states from
+            which the target is unreachable; the lexicographic policy elsewhere).
         sweeps: Sweeps run (the last one partly when the time limit cut it).
         backups: Single-state Bellman updates performed (``sweeps * n_updated``, unless
             the time limit cut the last sweep).
@@ -196,8 +202,20 @@ class SolveResult:
         status: Converged, sweep cap or interrupted (time limit).
         n_considered: States considered (reachable from the start, or all).
         n_updated: States updated per sweep.
-        plan: The most likely execution from ``start`` (``None`` without a start).
+        plan: The most likely execution from ``start`` (``None`` without a start). With
+            ``steps`` it moves only to successors of positive ``probability`` and reaches the
+            target whenever the start's probability is positive (if the most likely walk
+            closes a cycle, it is the policy's shortest path to the target instead).
         seconds: Wall-clock time of the solve.
+        probability: ``steps`` only (else ``None``): per state the maximal probability of
+            reaching the target: exactly 1 on the states reaching it with probability 1
+            (graph analysis) and on targets, exactly 0 where it is unreachable and on avoid
+            states, value iteration in between; ``nan`` for states not considered.
+        steps_to_end: ``steps`` only (else ``None``): per state the expected cost until the
+            run ends (target, avoid, or a state of probability 0) under ``policy``: equal to
+            ``values`` where the probability is 1, 0 on target and avoid states, ``inf`` on
+            the other states of probability 0 (they have no action), ``nan`` for states not
+            considered.
     """
 
     objective: Objective
@@ -212,6 +230,8 @@ class SolveResult:
     n_updated: int
     plan: Plan | None
     seconds: float
+    probability: NDArray[np.float64] | None = None
+    steps_to_end: NDArray[np.float64] | None = None
 
     @property
     def converged(self) -> bool:
@@ -416,6 +436,7 @@ def solve(
         time_limit=limit,
         max_plan_steps=plan_cap,
         reorder_threshold=reorder,
+        lexicographic=obj is Objective.STEPS,
     )
     seconds = time.perf_counter() - t0
     return SolveResult(
@@ -431,6 +452,8 @@ def solve(
         n_updated=raw.n_updated,
         plan=_plan(raw.plan),
         seconds=seconds,
+        probability=raw.probability,
+        steps_to_end=raw.steps_to_end,
     )
 
 

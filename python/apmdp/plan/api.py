@@ -318,7 +318,7 @@ def _plan(
     if found is None:
         status = _failure_status(world_mdp(), data, start, settings)
         if status is PlanStatus.INFEASIBLE and slip > 0:
-            stats.note = "no policy completes the task with probability 1 from the start"
+            stats.note = "no policy can complete the task from the start, however it slips"
         elif status is PlanStatus.INFEASIBLE:
             stats.note = "no plan exists from the start"
         else:
@@ -363,12 +363,14 @@ def _plan(
 def _failure_status(world_mdp: MDP, data: Task, start: int, settings: SolverSettings) -> PlanStatus:
     """Infeasible when no plan exists at all; budget when one exists but was missed.
 
-    Decided by an exact P-MDP solve (``steps``, plan cap: the product's size) whose
-    counts are not added to the call's stats.
+    Decided by an exact P-MDP solve (lexicographic ``steps``, plan cap: the product's size)
+    whose counts are not added to the call's stats: infeasible only when the start's
+    maximal probability of completing the task is 0 (in a slippery world a policy that
+    completes it with a smaller probability than 1 is still a plan).
     """
     probe = PlanStats(method="pmdp", objective="steps")
     solver = Solver(SolverSettings("steps"), probe)
     exact = plan_pmdp(world_mdp, data, start, solver, probe)
-    if exact is not None or np.isfinite(solver.last_start_value):
+    if exact is not None or solver.last_start_probability > 0:
         return PlanStatus.BUDGET
     return PlanStatus.INFEASIBLE

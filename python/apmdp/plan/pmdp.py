@@ -4,6 +4,11 @@ The product is built in Rust over the reachable part only, from ``(s0, delta(q0,
 with ``q' = delta(q, L(s'))``; accepting and rejecting product states are terminal. It is
 solved with the shared :class:`~apmdp.plan.solver.Solver` and the plan extracted from the
 start. The same routine is AP-MDP's completeness fallback.
+
+With ``steps`` the solve is lexicographic: in a slippery world where no policy completes the
+task with probability 1 from the start, but some completes it with positive probability,
+the plan and policy are those maximising that probability, then minimising the expected
+steps (``ProductPlan.probability`` says how likely; ``expected`` is ``inf`` then).
 """
 
 from __future__ import annotations
@@ -33,11 +38,15 @@ class ProductPlan:
         cells: the visited cell indices, the start first.
         actions: the action id of every move.
         states: the automaton state after each cell.
-        expected: the expected number of actions from the start (``steps``), or the
-            start's discounted value (``paper``).
-        policy: the product policy, one action id per product state (-1 at terminals).
+        expected: the expected number of actions from the start (``steps``; ``inf`` when
+            the task is completed with probability below 1), or the start's discounted
+            value (``paper``).
+        policy: the product policy, one action id per product state (-1 at terminals and
+            where the task can no longer be completed).
         product_cell: the cell of every product state.
         product_q: the automaton state of every product state.
+        probability: the start's maximal probability of completing the task (``steps``;
+            1.0 with ``paper``, which does not compute it).
     """
 
     cells: tuple[int, ...]
@@ -47,6 +56,7 @@ class ProductPlan:
     policy: np.ndarray
     product_cell: np.ndarray
     product_q: np.ndarray
+    probability: float = 1.0
 
 
 def task_product(world_mdp: MDP, task: Task, start: int) -> Product:
@@ -93,7 +103,8 @@ def plan_pmdp(
         stats: where the product's size and the counts are recorded.
 
     Returns:
-        The plan, or ``None`` if the product has none from the start.
+        The plan, or ``None`` if the product has none from the start (with ``steps``: the
+        task cannot be completed from it, or the solver's budget stopped first).
     """
     t0 = time.perf_counter()
     product = task_product(world_mdp, task, start)
@@ -119,4 +130,5 @@ def plan_pmdp(
         np.asarray(solver.last_policy),
         cell_of,
         q_of,
+        reach.probability,
     )

@@ -7,10 +7,11 @@ AP-MDP runs many small solves per task (a room's local model, a block graph), wh
 checks and conversions of :func:`apmdp.solve.solve` cost more than the value iteration
 itself. :class:`Solver` therefore calls the core's ``reach``: the core's solve with the
 planners' options (``Options::planner`` in the core, the same defaults as
-:func:`apmdp.solve.solve`; ``tests/test_plan_lean.py`` checks that they agree), the paper's
-rewards computed in the core from the masks, and only the start's value, the counts and
-the plan back (the full-size policy only when asked for). A chain of hops (a room plan's
-refinement) is one call: :meth:`Solver.reach_chain`.
+:func:`apmdp.solve.solve`, lexicographic ``steps`` included; ``tests/test_plan_lean.py``
+checks that they agree), the paper's rewards computed in the core from the masks, and only
+the start's value and probability, the counts and the plan back (the full-size policy only
+when asked for). A chain of hops (a room plan's refinement) is one call:
+:meth:`Solver.reach_chain`.
 """
 
 from __future__ import annotations
@@ -72,12 +73,18 @@ class Reach(NamedTuple):
     Attributes:
         states: the visited states of that MDP, the start first.
         actions: the action taken at each step (index among the state's rows).
-        expected: the start state's value (expected steps for ``steps``).
+        expected: the start state's value (expected steps for ``steps``; ``inf`` when the
+            target is reached with probability below 1).
+        probability: the start state's maximal probability of reaching the target
+            (``steps``: the policy attains it, and among the policies that do it minimises
+            the expected steps until the run ends); 1.0 for ``paper``, which does not
+            compute it.
     """
 
     states: list[int]
     actions: list[int]
     expected: float
+    probability: float = 1.0
 
 
 class Hop(NamedTuple):
@@ -153,8 +160,12 @@ class Solver:
         #: The policy of the latest solve with ``policy=True`` (one action index per state,
         #: -1 where none); empty after a solve without it.
         self.last_policy: np.ndarray = _NO_POLICY
-        #: The start state's value in the latest solve (``inf``: unsolvable with ``steps``).
+        #: The start state's value in the latest solve (``inf`` with ``steps``: the target
+        #: is not reached with probability 1).
         self.last_start_value: float = float("inf")
+        #: The start state's maximal probability of reaching the target in the latest
+        #: :meth:`reach` (``steps``; ``nan`` for ``paper``, 0.0 for an empty target).
+        self.last_start_probability: float = 0.0
 
     def reach(
         self,
@@ -178,12 +189,15 @@ class Solver:
                 converted back from the core, and :attr:`last_policy` is empty).
 
         Returns:
-            The plan, or ``None`` if the policy from ``start`` does not reach the target
-            (no plan exists, or with ``objective="paper"`` the capped value iteration did
-            not find one within the plan's step cap).
+            The plan, or ``None`` if the policy from ``start`` does not reach the target.
+            With ``steps`` a plan is returned whenever the target is reachable at all
+            (``probability > 0``; below 1 when a slip can end the run first: callers that
+            need certainty read :attr:`Reach.probability`); with ``paper``, when the capped
+            value iteration found one within the plan's step cap.
         """
         if not nonempty and not target.any():
             self.last_start_value = float("inf")
+            self.last_start_probability = 0.0
             return None  # nothing to reach: no solve needed
         # The hot path of AP-MDP (thousands of tiny solves per task): no helper calls here.
         if target.dtype != np.bool_ or not target.flags.c_contiguous:
@@ -205,12 +219,14 @@ class Solver:
             stats.converged = False
         self.last_policy = r.policy if policy and r.policy is not None else _NO_POLICY
         value = self.last_start_value = r.value
+        probability = self.last_start_probability = r.probability
         # The extracted execution stops at target *or* avoid states; only a target counts
         # (with the paper's rewards a trapped greedy policy walks into an avoid state).
         states = r.states
         if not r.reached or not target[states[-1]]:
             return None
-        return Reach(states, r.actions, value)
+        # ``paper`` computes no probability (NaN): its plans count as 1.0.
+        return Reach(states, r.actions, value, probability if probability >= 0.0 else 1.0)
 
     def reach_chain(
         self,

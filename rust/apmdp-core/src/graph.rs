@@ -71,10 +71,23 @@ pub fn backward_reachable(
     backward(mdp, target, allowed, &Poller::new(stop))
 }
 
+/// [`backward_reachable`] with the caller's poller.
 pub(crate) fn backward(
     mdp: &Mdp,
     target: &[bool],
     allowed: &[bool],
+    poll: &Poller<'_>,
+) -> Result<Backward, Interrupted> {
+    backward_rows(mdp, target, allowed, None, poll)
+}
+
+/// [`backward`]; with `rows`, only the rows `r` with `rows[r]` count (a state is added
+/// through one of those rows only).
+pub(crate) fn backward_rows(
+    mdp: &Mdp,
+    target: &[bool],
+    allowed: &[bool],
+    rows: Option<&[bool]>,
     poll: &Poller<'_>,
 ) -> Result<Backward, Interrupted> {
     let n = mdp.n_states();
@@ -113,7 +126,7 @@ pub(crate) fn backward(
         head += 1;
         for k in pred.ptr[t]..pred.ptr[t + 1] {
             let s = mdp.pred_state(pred, k);
-            if !seen[s] && allowed[s] {
+            if !seen[s] && allowed[s] && rows.is_none_or(|ok| ok[pred.rows[k] as usize]) {
                 seen[s] = true;
                 via[s] = pred.rows[k];
                 dist[s] = dist[t] + 1;

@@ -37,7 +37,8 @@ pub const DEFAULT_MAX_SWEEPS: u64 = 1_000_000;
 pub enum Objective<'a> {
     /// Minimise the expected total row cost until a target state (costs must be > 0; one
     /// per row when the MDP has none). States that cannot reach the target with
-    /// probability 1 get `+inf`.
+    /// probability 1 get `+inf`; with [`Options::lexicographic`] they still get a policy
+    /// (maximal probability first, then fewest expected steps: see [`Solution::probability`]).
     MinCost,
     /// Maximise the probability of reaching a target state.
     MaxProb,
@@ -230,6 +231,14 @@ pub struct Options<'a> {
     /// runs on a copy of the model renumbered in sweep order (same arithmetic, same
     /// results, sequential memory access).
     pub reorder_threshold: usize,
+    /// [`Objective::MinCost`] only: also solve the states that reach the target with a
+    /// probability strictly between 0 and 1, lexicographically: maximise the probability of
+    /// reaching the target first, then minimise the expected cost until the run ends (at a
+    /// target, an avoid state or a state with probability 0). Fills
+    /// [`Solution::probability`] and [`Solution::steps_to_end`]; `values` keep their
+    /// meaning (`+inf` off the probability-1 states). No effect on deterministic models
+    /// (every state reaching the target does so with probability 1).
+    pub lexicographic: bool,
 }
 
 impl Default for Options<'_> {
@@ -245,6 +254,7 @@ impl Default for Options<'_> {
             time_limit: None,
             max_plan_steps: 100,
             reorder_threshold: 1 << 16,
+            lexicographic: false,
         }
     }
 }
@@ -270,10 +280,19 @@ impl Options<'_> {
     }
 
     /// The planners' options: [`Options::for_objective`], with plans never capped below the
-    /// model's size (a plan never needs more steps than there are states).
+    /// model's size (a plan never needs more steps than there are states) and, for
+    /// [`ObjectiveKind::Steps`], the [`lexicographic`](Options::lexicographic) objective.
+    ///
+    /// ```
+    /// use apmdp_core::{ObjectiveKind, Options};
+    /// assert!(Options::planner(ObjectiveKind::Steps).lexicographic);
+    /// assert!(!Options::planner(ObjectiveKind::Paper).lexicographic);
+    /// assert!(!Options::for_objective(ObjectiveKind::Steps).lexicographic);
+    /// ```
     pub fn planner(kind: ObjectiveKind) -> Self {
         Options {
             max_plan_steps: usize::MAX,
+            lexicographic: kind == ObjectiveKind::Steps,
             ..Options::for_objective(kind)
         }
     }
@@ -300,23 +319,44 @@ pub struct Solution {
     /// Chosen action (index among the state's rows) per state; -1 for terminal, unsolvable
     /// and unconsidered states.
     pub policy: Vec<i32>,
-    /// Sweeps run (the last one partly, when the time limit cut a Gauss-Seidel sweep).
+    /// Sweeps run (the last one partly, when the time limit cut a Gauss-Seidel sweep);
+    /// a [`lexicographic`](Options::lexicographic) solve adds those of its two further
+    /// value iterations (probabilities, then steps, over the states of probability
+    /// strictly between 0 and 1; none when there are no such states).
     pub sweeps: u64,
     /// Bellman updates of single states performed (`sweeps * n_updated`, unless the time
-    /// limit cut the last sweep).
+    /// limit cut the last sweep or a lexicographic solve added its further phases).
     pub backups: u64,
     /// The paper-compatible count: sweeps x considered states (terminals included).
     pub backups_paper: u64,
-    /// Largest value change in the last sweep.
+    /// Largest value change in the last sweep (of any phase).
     pub residual: f64,
-    /// How the solve ended.
+    /// How the solve ended (the worst of its phases: interrupted, sweep cap, converged).
     pub status: Status,
     /// States considered (reachable from the start, or all).
     pub n_considered: usize,
-    /// States updated per sweep.
+    /// States updated per sweep (of the first phase: the probability-1 states for
+    /// min-cost).
     pub n_updated: usize,
-    /// The most likely execution from the start, when a start was given.
+    /// The most likely execution from the start, when a start was given. With
+    /// [`Options::lexicographic`] it moves only to successors of positive probability, and it
+    /// reaches the target whenever the start's probability is positive: if the most likely
+    /// walk closes a cycle (a policy that waits for a slip), the plan is the policy's
+    /// shortest path to the target, a step on it that is not its action's most likely
+    /// outcome reporting the action of which it is (the move that happened).
     pub plan: Option<Plan>,
+    /// [`Options::lexicographic`] min-cost solves only: per state the maximal probability of
+    /// reaching the target (exactly 1 on the probability-1 states found by graph analysis
+    /// and on targets, exactly 0 where no path reaches the target and on avoid states,
+    /// value iteration in between); `NaN` outside the considered states.
+    pub probability: Option<Vec<f64>>,
+    /// [`Options::lexicographic`] min-cost solves only: per state the expected cost until
+    /// the run ends (at a target, an avoid state or a state of probability 0) under
+    /// `policy`, which among the rows keeping the maximal probability minimises it:
+    /// `values` on the probability-1 states, 0 on targets and avoid states, `+inf` on the
+    /// other states of probability 0 (they have no action); `NaN` outside the considered
+    /// states.
+    pub steps_to_end: Option<Vec<f64>>,
 }
 
 // ---------------------------------------------------------------- kernels
@@ -1421,6 +1461,8 @@ pub(crate) fn solve_polled(
     let mut update = filled(n, false, poll)?;
     let mut back_order: Option<Vec<u32>> = None;
     let mut attractor: Option<Vec<u32>> = None;
+    // The lexicographic solve's graph facts: (reaches the target, with probability 1).
+    let mut lex: Option<(Vec<bool>, Vec<bool>)> = None;
     match objective {
         Objective::Discounted { .. } | Objective::Paper => {
             for s in 0..n {
@@ -1477,6 +1519,12 @@ pub(crate) fn solve_polled(
                     Some((_, strat)) => strat,
                     None => b.via,
                 });
+            } else if opts.lexicographic {
+                let p1 = match p1_strat {
+                    Some((p1, _)) => p1,
+                    None => copied(&b.seen, poll)?,
+                };
+                lex = Some((b.seen, p1));
             }
             back_order = Some(b.order);
         }
@@ -1509,6 +1557,377 @@ pub(crate) fn solve_polled(
         // A limit too large for the clock is no limit.
         deadline: opts.time_limit.and_then(|l| t0.checked_add(l)),
     };
+    let run = run_sweeps(mdp, objective, &order, &mut values, opts, &ctl, poll)?;
+    let (mut sweeps, mut residual, mut status) = (run.sweeps, run.residual, run.status);
+    let mut backups = run.backups;
+    let mut policy = filled(n, -1i32, poll)?;
+    for (i, &s) in order.iter().enumerate() {
+        poll.at(i)?;
+        policy[s as usize] = run.policy[i];
+    }
+    let (mut probability, mut steps_to_end) = (None, None);
+    if let Some((reach, p1)) = lex {
+        let graph = LexGraph {
+            scope: &scope,
+            terminal: &terminal,
+            reach: &reach,
+            p1: &p1,
+            back_order: back_order.as_deref().unwrap_or(&[]),
+        };
+        let l = lexicographic(mdp, &graph, &values, &mut policy, opts, &ctl, poll)?;
+        for run in [&l.prob_run, &l.steps_run].into_iter().flatten() {
+            sweeps += run.sweeps;
+            backups += run.backups;
+            residual = residual.max(run.residual);
+            status = worse(status, run.status);
+        }
+        probability = Some(l.probability);
+        steps_to_end = Some(l.steps_to_end);
+    }
+    if let Some(strat) = attractor {
+        reach_policy(
+            mdp,
+            &values,
+            &target,
+            &update,
+            &strat,
+            &mut policy,
+            opts.tol,
+            poll,
+        )?;
+    }
+    let plan = match problem.start {
+        Some(s0) => Some(extract(
+            mdp,
+            &policy,
+            s0,
+            &terminal,
+            opts.max_plan_steps,
+            probability.as_deref(),
+            poll,
+        )?),
+        None => None,
+    };
+    Ok(Solution {
+        values,
+        policy,
+        sweeps,
+        backups,
+        backups_paper: sweeps.saturating_mul(n_considered as u64),
+        residual,
+        status,
+        n_considered,
+        n_updated,
+        plan,
+        probability,
+        steps_to_end,
+    })
+}
+
+/// The worse of two statuses (interrupted, then sweep cap, then converged).
+fn worse(a: Status, b: Status) -> Status {
+    let rank = |s: Status| match s {
+        Status::Converged => 0,
+        Status::SweepCap => 1,
+        Status::Interrupted => 2,
+    };
+    if rank(b) > rank(a) {
+        b
+    } else {
+        a
+    }
+}
+
+/// The slack under which a row's value counts as optimal when a policy is read off
+/// maximal probabilities ([`reach_policy`], [`lexicographic`]): ten times the tolerance,
+/// at least 1e-12 (rounding in the sums of a row).
+fn value_slack(tol: f64) -> f64 {
+    (10.0 * tol).max(1e-12)
+}
+
+/// The graph facts of a min-cost solve that a [`lexicographic`] solve builds on, per state.
+struct LexGraph<'a> {
+    /// Considered (reachable from the start through non-terminal states, or all).
+    scope: &'a [bool],
+    /// Target or avoid.
+    terminal: &'a [bool],
+    /// Reaches the target with positive probability (targets included).
+    reach: &'a [bool],
+    /// Reaches the target with probability 1 (targets included).
+    p1: &'a [bool],
+    /// Backward breadth-first order from the target.
+    back_order: &'a [u32],
+}
+
+/// What [`lexicographic`] adds to a min-cost solve.
+struct Lex {
+    probability: Vec<f64>,
+    steps_to_end: Vec<f64>,
+    /// The maximal-probability value iteration (none when no state needs it).
+    prob_run: Option<Run>,
+    /// The expected-steps value iteration over the probability-keeping rows.
+    steps_run: Option<Run>,
+}
+
+/// Rows of a model restricted to a subset: state `s` has the rows `row[ptr[s]..ptr[s + 1]]`
+/// of `inner` (a row's index here is its position in `row`).
+struct KeptTr<'a, T: Tr> {
+    ptr: &'a [u32],
+    row: &'a [u32],
+    inner: &'a T,
+}
+
+impl<T: Tr> Tr for KeptTr<'_, T> {
+    #[inline(always)]
+    fn rows(&self, s: usize) -> Range<usize> {
+        self.ptr[s] as usize..self.ptr[s + 1] as usize
+    }
+    #[inline(always)]
+    fn expect(&self, k: usize, f: impl Fn(usize) -> f64) -> f64 {
+        self.inner.expect(self.row[k] as usize, f)
+    }
+}
+
+/// The lexicographic part of a min-cost solve ([`Options::lexicographic`]): the states
+/// that reach the target with a probability strictly between 0 and 1 ("middle" states).
+///
+/// 1. `P`: exactly 1 on the probability-1 states `p1` (and targets), exactly 0 off
+///    `reach` and on avoid states; on the middle states maximal-probability value iteration
+///    from 0 (Gauss-Seidel from below: monotone, so every value is a lower bound).
+/// 2. The rows of a middle state `s` with `P(s) > 0` that keep its probability:
+///    `sum_t p(t) P(t) >= P(s) - value_slack(tol)`. Every set `C` of such states then has a
+///    kept row leaving it: the first update that raised a state of `C` to `max_C P` used a
+///    row leaving `C` (a row inside `C` averages values below that maximum), and its value
+///    only grew since. So the backward search over kept rows from where the run ends covers
+///    them, and a policy over kept rows ends almost surely. Under such a policy `P` is a
+///    supermartingale up to the slack: its probability of reaching the target is at least
+///    `P(s) - slack * (expected steps)`.
+/// 3. Minimum expected cost until the run ends (target, avoid, a state of probability 0,
+///    or the probability-1 states, which then add their own `values`) over the kept rows:
+///    value iteration from 0 in the backward order of step 2. Its greedy row is the
+///    policy of the middle states.
+///
+/// The probability-1 states keep the min-cost policy (rows inside `p1`: the graph-exact
+/// way to keep probability 1). A middle state the search of step 2 misses (none, by the
+/// argument above, unless rounding defeats the slack) takes its maximal-probability row
+/// and steps `+inf`.
+fn lexicographic(
+    mdp: &Mdp,
+    g: &LexGraph<'_>,
+    values: &[f64],
+    policy: &mut [i32],
+    opts: &Options<'_>,
+    ctl: &Control<'_, '_>,
+    poll: &Poller<'_>,
+) -> Result<Lex, SolveError> {
+    let n = mdp.n_states();
+    let middle = collect(n, poll, |s| g.scope[s] && g.reach[s] && !g.p1[s])?;
+    let n_middle = middle.iter().filter(|&&m| m).count();
+    let mut prob = collect(n, poll, |s| {
+        if !g.scope[s] {
+            f64::NAN
+        } else if g.p1[s] {
+            1.0
+        } else {
+            0.0
+        }
+    })?;
+    let end_steps = |s: usize| {
+        if !g.scope[s] {
+            f64::NAN
+        } else if g.terminal[s] {
+            0.0
+        } else if g.p1[s] {
+            values[s]
+        } else {
+            f64::INFINITY
+        }
+    };
+    if n_middle == 0 {
+        return Ok(Lex {
+            probability: prob,
+            steps_to_end: collect(n, poll, end_steps)?,
+            prob_run: None,
+            steps_run: None,
+        });
+    }
+    // 1. Maximal probabilities of the middle states.
+    let order_a = phase_order(&middle, n_middle, g.back_order, opts.method, poll)?;
+    let run_a = run_sweeps(
+        mdp,
+        Objective::MaxProb,
+        &order_a,
+        &mut prob,
+        opts,
+        ctl,
+        poll,
+    )?;
+    // 2. The rows keeping the probability, and where runs end next to them.
+    let slack = value_slack(opts.tol);
+    let alive = collect(n, poll, |s| middle[s] && prob[s] > 0.0)?;
+    let mut keep = filled(mdp.n_rows(), false, poll)?;
+    let mut seeds = filled(n, false, poll)?;
+    for (i, &s) in order_a.iter().enumerate() {
+        poll.at(i)?;
+        let s = s as usize;
+        if !alive[s] {
+            continue;
+        }
+        for r in mdp.rows(s) {
+            let mut q = 0.0;
+            mdp.for_each_successor(r, |t, p| q += p * prob[t]);
+            if q >= prob[s] - slack {
+                keep[r] = true;
+                mdp.for_each_successor(r, |t, _| seeds[t] |= !alive[t]);
+            }
+        }
+    }
+    let found = crate::graph::backward_rows(mdp, &seeds, &alive, Some(&keep), poll)?;
+    drop(seeds);
+    let covered = collect(n, poll, |s| alive[s] && found.seen[s])?;
+    let n_covered = covered.iter().filter(|&&c| c).count();
+    // 3. Expected steps to the end over the kept rows of the covered states.
+    let mut ptr = Vec::with_capacity(n + 1);
+    ptr.push(0u32);
+    let mut row: Vec<u32> = Vec::new();
+    for (s, &c) in covered.iter().enumerate() {
+        poll.at(s)?;
+        if c {
+            row.extend(mdp.rows(s).filter(|&r| keep[r]).map(|r| r as u32));
+        }
+        ptr.push(row.len() as u32);
+    }
+    drop(keep);
+    let cost: Option<Vec<f64>> = match mdp.cost() {
+        Some(c) => Some(collect(row.len(), poll, |k| c[row[k] as usize])?),
+        None => None,
+    };
+    let mut steps = collect(n, poll, |s| {
+        if covered[s] {
+            0.0
+        } else if alive[s] {
+            f64::INFINITY
+        } else if g.p1[s] && !g.terminal[s] {
+            values[s]
+        } else {
+            0.0
+        }
+    })?;
+    let order_b: Vec<u32> = match opts.method {
+        Method::GaussSeidel => found
+            .order
+            .iter()
+            .copied()
+            .filter(|&s| covered[s as usize])
+            .collect(),
+        Method::Jacobi => jacobi_order(Order::Index, &covered, n_covered, None, poll)?,
+    };
+    let b = MinCostB {
+        cost: cost.as_deref(),
+    };
+    let run_b = match mdp.transitions() {
+        Transitions::Deterministic { n_actions, succ } => {
+            let inner = DetTr {
+                k: *n_actions,
+                succ,
+            };
+            let tr = KeptTr {
+                ptr: &ptr,
+                row: &row,
+                inner: &inner,
+            };
+            iterate(&tr, &b, &order_b, &mut steps, ctl)?
+        }
+        Transitions::Sparse {
+            state_ptr,
+            row_ptr,
+            col,
+            prob,
+        } => {
+            let inner = SpTr {
+                sp: state_ptr,
+                rp: row_ptr,
+                col,
+                prob,
+            };
+            let tr = KeptTr {
+                ptr: &ptr,
+                row: &row,
+                inner: &inner,
+            };
+            iterate(&tr, &b, &order_b, &mut steps, ctl)?
+        }
+    };
+    for (i, &s) in order_b.iter().enumerate() {
+        poll.at(i)?;
+        let s = s as usize;
+        let k = run_b.policy[i];
+        if k >= 0 {
+            let r = row[ptr[s] as usize + k as usize] as usize;
+            policy[s] = (r - mdp.rows(s).start) as i32;
+        }
+    }
+    for (i, &s) in order_a.iter().enumerate() {
+        poll.at(i)?;
+        let s = s as usize;
+        if alive[s] && !covered[s] {
+            policy[s] = run_a.policy[i];
+        }
+    }
+    let steps_to_end = collect(n, poll, |s| {
+        if middle[s] {
+            if covered[s] {
+                steps[s]
+            } else {
+                f64::INFINITY
+            }
+        } else {
+            end_steps(s)
+        }
+    })?;
+    Ok(Lex {
+        probability: prob,
+        steps_to_end,
+        prob_run: Some(run_a),
+        steps_run: Some(run_b),
+    })
+}
+
+/// The sweep order of a phase of [`lexicographic`] over the states of `update`: the
+/// backward order from the target (then index order) for Gauss-Seidel, index order for
+/// Jacobi.
+fn phase_order(
+    update: &[bool],
+    n_update: usize,
+    back_order: &[u32],
+    method: Method,
+    poll: &Poller<'_>,
+) -> Result<Vec<u32>, SolveError> {
+    match method {
+        Method::GaussSeidel => build_order(
+            Order::ReverseBfs,
+            update,
+            n_update,
+            None,
+            Some(back_order),
+            poll,
+        ),
+        Method::Jacobi => jacobi_order(Order::Index, update, n_update, None, poll),
+    }
+}
+
+/// Sweeps `order` (the updated states) of `mdp` for `objective` from `values` until `ctl`
+/// stops them: on a copy renumbered in sweep order when Gauss-Seidel visits enough states
+/// out of index order, with the self-loops folded in for min-cost Gauss-Seidel.
+fn run_sweeps(
+    mdp: &Mdp,
+    objective: Objective<'_>,
+    order: &[u32],
+    values: &mut [f64],
+    opts: &Options<'_>,
+    ctl: &Control<'_, '_>,
+    poll: &Poller<'_>,
+) -> Result<Run, Interrupted> {
     let (row_reward, arrival) = match objective {
         Objective::Discounted {
             row_reward,
@@ -1525,8 +1944,8 @@ pub(crate) fn solve_polled(
         ($tr:expr, $cost:expr, $rr:expr, $arr:expr, $order:expr, $values:expr) => {{
             let tr = &$tr;
             match objective {
-                Objective::MinCost => iterate(tr, &MinCostB { cost: $cost }, $order, $values, &ctl),
-                Objective::MaxProb => iterate(tr, &MaxProbB, $order, $values, &ctl),
+                Objective::MinCost => iterate(tr, &MinCostB { cost: $cost }, $order, $values, ctl),
+                Objective::MaxProb => iterate(tr, &MaxProbB, $order, $values, ctl),
                 Objective::Discounted { .. } | Objective::Paper => iterate(
                     tr,
                     &DiscB {
@@ -1536,7 +1955,7 @@ pub(crate) fn solve_polled(
                     },
                     $order,
                     $values,
-                    &ctl,
+                    ctl,
                 ),
             }
         }};
@@ -1555,8 +1974,8 @@ pub(crate) fn solve_polled(
         let mut local = Local::new(
             mdp,
             folded,
-            &order,
-            &values,
+            order,
+            values,
             mdp.cost(),
             row_reward,
             arrival,
@@ -1580,7 +1999,7 @@ pub(crate) fn solve_polled(
                         f,
                     };
                     let gs = |o: &[u32], v: &mut [f64]| tr.sweep_min_cost(cost, o, v);
-                    iterate_with(&tr, &MinCostB { cost }, &ident, &mut local.values, &ctl, gs)
+                    iterate_with(&tr, &MinCostB { cost }, &ident, &mut local.values, ctl, gs)
                 }
                 LocalTrans::Det { k, succ } => {
                     dispatch!(
@@ -1638,7 +2057,7 @@ pub(crate) fn solve_polled(
         };
         let cost = mdp.cost();
         let gs = |o: &[u32], v: &mut [f64]| tr.sweep_min_cost(cost, o, v);
-        iterate_with(&tr, &MinCostB { cost }, &order, &mut values, &ctl, gs)?
+        iterate_with(&tr, &MinCostB { cost }, order, values, ctl, gs)?
     } else {
         match mdp.transitions() {
             Transitions::Deterministic { n_actions, succ } => dispatch!(
@@ -1649,8 +2068,8 @@ pub(crate) fn solve_polled(
                 mdp.cost(),
                 row_reward,
                 arrival,
-                &order,
-                &mut values
+                order,
+                values
             ),
             Transitions::Sparse {
                 state_ptr,
@@ -1667,52 +2086,12 @@ pub(crate) fn solve_polled(
                 mdp.cost(),
                 row_reward,
                 arrival,
-                &order,
-                &mut values
+                order,
+                values
             ),
         }?
     };
-    let (sweeps, residual, status) = (run.sweeps, run.residual, run.status);
-    let mut policy = filled(n, -1i32, poll)?;
-    for (i, &s) in order.iter().enumerate() {
-        poll.at(i)?;
-        policy[s as usize] = run.policy[i];
-    }
-    if let Some(strat) = attractor {
-        reach_policy(
-            mdp,
-            &values,
-            &target,
-            &update,
-            &strat,
-            &mut policy,
-            opts.tol,
-            poll,
-        )?;
-    }
-    let plan = match problem.start {
-        Some(s0) => Some(extract(
-            mdp,
-            &policy,
-            s0,
-            &terminal,
-            opts.max_plan_steps,
-            poll,
-        )?),
-        None => None,
-    };
-    Ok(Solution {
-        values,
-        policy,
-        sweeps,
-        backups: run.backups,
-        backups_paper: sweeps.saturating_mul(n_considered as u64),
-        residual,
-        status,
-        n_considered,
-        n_updated,
-        plan,
-    })
+    Ok(run)
 }
 
 /// A policy reaching the target with maximal probability: the attractor strategy on the
@@ -1748,7 +2127,7 @@ fn reach_policy(
         mdp.for_each_successor(r, |t, p| acc += p * values[t]);
         acc
     };
-    let eps = (10.0 * tol).max(1e-12);
+    let eps = value_slack(tol);
     let pred = mdp.predecessors(poll)?;
     let mut head = 0;
     while head < queue.len() {
@@ -1932,6 +2311,78 @@ mod tests {
             arrival_reward: Some(&arrival),
         };
         interrupts_at_every_poll(&m, disc, &p, &few);
+        // The lexicographic phases: every move risks the sink (avoid) state n.
+        let risky = risky_ring(n);
+        let mut target = vec![false; n + 1];
+        target[0] = true;
+        let mut avoid = vec![false; n + 1];
+        avoid[n] = true;
+        let p = Problem {
+            target: Some(&target),
+            avoid: Some(&avoid),
+            start: Some(n / 2),
+        };
+        let lex = Options {
+            lexicographic: true,
+            ..few
+        };
+        interrupts_at_every_poll(&risky, Objective::MinCost, &p, &lex);
+    }
+
+    /// A ring of `n` states plus a sink `n`: forward or back w.p. 0.9, the sink w.p. 0.1.
+    fn risky_ring(n: usize) -> Mdp {
+        let mut sp = vec![0i64];
+        let mut rp = vec![0i64];
+        let (mut col, mut prob) = (vec![], vec![]);
+        for s in 0..n {
+            for t in [(s + 1) % n, (s + n - 1) % n] {
+                col.extend([t as i64, n as i64]);
+                prob.extend([0.9, 0.1]);
+                rp.push(col.len() as i64);
+            }
+            sp.push(rp.len() as i64 - 1);
+        }
+        col.push(n as i64);
+        prob.push(1.0);
+        rp.push(col.len() as i64);
+        sp.push(rp.len() as i64 - 1);
+        Mdp::from_csr(&sp, &rp, &col, &prob, None).unwrap()
+    }
+
+    #[test]
+    fn lexicographic_ring_goes_the_short_way() {
+        let n = 10;
+        let m = risky_ring(n);
+        let mut target = vec![false; n + 1];
+        target[0] = true;
+        let mut avoid = vec![false; n + 1];
+        avoid[n] = true;
+        let p = Problem {
+            target: Some(&target),
+            avoid: Some(&avoid),
+            start: Some(3),
+        };
+        let opts = Options::planner(ObjectiveKind::Steps);
+        let sol = solve(&m, Objective::MinCost, &p, &opts, &|| false).unwrap();
+        let pr = sol.probability.as_ref().unwrap();
+        let steps = sol.steps_to_end.as_ref().unwrap();
+        for s in 1..n {
+            let d = s.min(n - s);
+            assert!((pr[s] - 0.9f64.powi(d as i32)).abs() < 1e-12, "state {s}");
+            // Expected moves until the target or the sink: sum of 0.9^k, k < d.
+            let e: f64 = (0..d).map(|k| 0.9f64.powi(k as i32)).sum();
+            assert!(
+                (steps[s] - e).abs() < 1e-9,
+                "state {s}: {} vs {e}",
+                steps[s]
+            );
+            // Back (action 1) below the middle; at the middle, a tie: the lowest index.
+            assert_eq!(sol.policy[s], if s < n / 2 { 1 } else { 0 }, "state {s}");
+            assert_eq!(sol.values[s], f64::INFINITY);
+        }
+        assert_eq!((pr[n], steps[n]), (0.0, 0.0));
+        let plan = sol.plan.unwrap();
+        assert_eq!((plan.states, plan.reached), (vec![3, 2, 1, 0], true));
     }
 
     #[test]

@@ -147,6 +147,10 @@ pub struct PyOptions {
     /// Worker threads (0: all cores).
     #[pyo3(get)]
     n_threads: usize,
+    /// Whether `steps` also solves the states of probability strictly between 0 and 1
+    /// (maximal probability first, then fewest steps: `Options::lexicographic`).
+    #[pyo3(get)]
+    lexicographic: bool,
 }
 
 /// The core's options for `objective` (`planner=True`: the planners' options).
@@ -173,6 +177,7 @@ pub fn options(py: Python<'_>, objective: &str, planner: bool) -> PyResult<PyOpt
         parallel_threshold: o.parallel_threshold,
         reorder_threshold: o.reorder_threshold,
         n_threads: o.n_threads,
+        lexicographic: o.lexicographic,
     })
 }
 
@@ -201,6 +206,13 @@ pub struct PySolution {
     /// `(states, actions, reached)` with a start, else `None`.
     #[pyo3(get)]
     plan: Option<Py<PyTuple>>,
+    /// Per-state maximal probability of reaching the target (lexicographic `steps` only).
+    #[pyo3(get)]
+    probability: Option<Py<PyArray1<f64>>>,
+    /// Per-state expected steps until the run ends under the policy (lexicographic
+    /// `steps` only).
+    #[pyo3(get)]
+    steps_to_end: Option<Py<PyArray1<f64>>>,
 }
 
 fn plan_tuple<'py>(py: Python<'py>, p: apmdp_core::Plan) -> PyResult<Py<PyTuple>> {
@@ -216,7 +228,7 @@ fn plan_tuple<'py>(py: Python<'py>, p: apmdp_core::Plan) -> PyResult<Py<PyTuple>
     mdp, objective, *, target=None, avoid=None, start=None, gamma=None, row_reward=None,
     arrival_reward=None, tol=None, max_sweeps=None, method="gauss-seidel", order="auto",
     order_array=None, v0=None, v0_array=None, n_threads=0, parallel_threshold=None,
-    time_limit=None, max_plan_steps=None, reorder_threshold=None
+    time_limit=None, max_plan_steps=None, reorder_threshold=None, lexicographic=false
 ))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
@@ -241,6 +253,7 @@ pub fn solve(
     time_limit: Option<f64>,
     max_plan_steps: Option<usize>,
     reorder_threshold: Option<usize>,
+    lexicographic: bool,
 ) -> PyResult<PySolution> {
     let target_s = opt_slice(py, &target, "target")?;
     let avoid_s = opt_slice(py, &avoid, "avoid")?;
@@ -309,6 +322,7 @@ pub fn solve(
         time_limit,
         max_plan_steps: max_plan_steps.unwrap_or(d.max_plan_steps),
         reorder_threshold: reorder_threshold.unwrap_or(d.reorder_threshold),
+        lexicographic,
     };
     let problem = Problem {
         target: target_s,
@@ -337,6 +351,8 @@ pub fn solve(
         n_considered: sol.n_considered,
         n_updated: sol.n_updated,
         plan,
+        probability: sol.probability.map(|p| PyArray1::from_vec(py, p).unbind()),
+        steps_to_end: sol.steps_to_end.map(|t| PyArray1::from_vec(py, t).unbind()),
     })
 }
 
@@ -375,6 +391,10 @@ pub struct PyReach {
     /// The start state's value.
     #[pyo3(get)]
     value: f64,
+    /// The start state's maximal probability of reaching the target (`steps`; NaN for
+    /// `paper`, which does not compute it).
+    #[pyo3(get)]
+    probability: f64,
     #[pyo3(get)]
     sweeps: u64,
     #[pyo3(get)]
@@ -392,7 +412,8 @@ pub struct PyReach {
     /// The plan's actions (a list).
     #[pyo3(get)]
     actions: Py<PyList>,
-    /// Whether the plan ended in a target or avoid state.
+    /// Whether the plan ended in a target or avoid state (with `steps`, a target whenever
+    /// `probability > 0`).
     #[pyo3(get)]
     reached: bool,
     /// The policy, with `want_policy`; else `None`.
@@ -435,8 +456,10 @@ pub fn reach(
         actions: vec![],
         reached: false,
     });
+    let probability = sol.probability.as_ref().map_or(f64::NAN, |p| p[start]);
     Ok(PyReach {
         value: sol.values[start],
+        probability,
         sweeps: sol.sweeps,
         backups: sol.backups,
         backups_paper: sol.backups_paper,
