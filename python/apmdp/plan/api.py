@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -16,12 +17,14 @@ from apmdp.errors import (
 from apmdp.limits import format_value
 from apmdp.ltl import DEFAULT_MAX_STATES, DEFAULT_TIME_LIMIT, Formula
 from apmdp.mdp import MDP
-from apmdp.plan.apmdp import ApmdpPlan, plan_apmdp
+from apmdp.plan.apmdp import ApmdpPlan, edge_guards_of, plan_apmdp
 from apmdp.plan.check import CheckReport, check, replay
+from apmdp.plan.context import context_of
 from apmdp.plan.evaluate import evaluate_from_index, format_probability
 from apmdp.plan.options import MAX_SLIP, LevelRule, Method, Objective, PlanOptions, Refine
 from apmdp.plan.pmdp import ProductPlan, plan_pmdp
 from apmdp.plan.result import PlanResult, PlanStats, PlanStatus
+from apmdp.plan.slippery import SlipperyPlan, plan_slippery
 from apmdp.plan.solver import Solver, SolverSettings
 from apmdp.plan.task import Task, TaskSpec, build_task, check_world
 
@@ -166,8 +169,11 @@ def plan(
     stats.sizes["letters"] = int(built.delta.shape[1])
     settings = SolverSettings(objective=options.objective, max_plan_steps=options.max_plan_steps)
     result = _plan(world, planned, start_index, start_cell, settings, stats, options)
+    semi = stats.note == SEMI_MDP_NOTE
     if options.slip > 0 and result.status is PlanStatus.SOLVED and result.policy is not None:
         _evaluate_result(world, planned, start_index, options.slip, result)
+        if semi and result.success_probability != 1.0:
+            result = _safer(world, planned, start_index, start_cell, settings, options, result)
     result.task = built  # the caller's Task, not the started copy planned from start_state
     stats.length = result.length
     if options.check_plan and result.status is PlanStatus.SOLVED:
@@ -176,6 +182,49 @@ def plan(
         stats.add_time("check", time.perf_counter() - t1)
     stats.seconds["total"] = time.perf_counter() - t_start
     return result
+
+
+def _safer(
+    world: World,
+    task: Task,
+    start: int,
+    start_cell: tuple[int, int, int],
+    settings: SolverSettings,
+    options: PlanOptions,
+    result: PlanResult,
+) -> PlanResult:
+    """Safety first: a semi-MDP policy that may fail is compared with the level-0 route's.
+
+    The level-0 route (today's AP-MDP on the slippery world, with its P-MDP fallback) is
+    planned and evaluated exactly; the policy with the higher success probability (then
+    fewer expected steps) is returned. Both attempts' work is counted in the stats.
+    """
+    stats = result.stats
+    level0 = replace(options, method=Method.APMDP_LEVEL0)
+    note = stats.note
+    alt = _plan(world, task, start, start_cell, settings, stats, level0)
+    stats.note = note
+    if alt.status is not PlanStatus.SOLVED or alt.policy is None:
+        return result
+    _evaluate_result(world, task, start, options.slip, alt)
+    p_new, p_old = alt.success_probability or 0.0, result.success_probability or 0.0
+    better = p_new > p_old or (
+        p_new == p_old == 1.0 and (alt.expected_steps or 0.0) < (result.expected_steps or 0.0)
+    )
+    if not better:
+        stats.fallbacks.append(
+            "level-0 route compared (the semi-MDP policy may fail): the semi-MDP policy kept"
+        )
+        return result
+    stats.fallbacks.append(
+        f"the semi-MDP policy completes the task with probability "
+        f"{format_probability(p_old)}: the level-0 route's ({format_probability(p_new)}) kept"
+    )
+    stats.note = "slippery world: every AP-MDP sub-problem solved at level 0"
+    if alt.success_probability != 1.0:
+        p = format_probability(p_new)
+        stats.note += f"; the policy completes the task with probability {p} < 1"
+    return alt
 
 
 def _evaluate_result(world: World, task: Task, start: int, slip: float, result: PlanResult) -> None:
@@ -291,13 +340,21 @@ def _plan(
             stats.add_time("build", time.perf_counter() - t0)
         return built[0]
 
-    found: ApmdpPlan | ProductPlan | None = None
+    found: ApmdpPlan | ProductPlan | SlipperyPlan | None = None
     policy = None
     expected: float | None = None
     if options.method is Method.PMDP:
         found = plan_pmdp(world_mdp(), data, start, solver, stats)
-    else:
-        rule = options.effective_level_rule
+    elif _semi_mdp(options):
+        stats.note = SEMI_MDP_NOTE
+        found = _plan_slippery(world, data, start, slip, stats, options)
+        if found is None:
+            stats.fallbacks.append(
+                "no automaton path's semi-MDPs complete the task with probability 1 from "
+                "the start: level-0 route"
+            )
+    if found is None and options.method is not Method.PMDP:
+        rule = LevelRule.LEVEL0 if _semi_mdp(options) else options.effective_level_rule
         if slip > 0:
             stats.note = "slippery world: every AP-MDP sub-problem solved at level 0"
         found = plan_apmdp(
@@ -327,17 +384,20 @@ def _plan(
                 "stopped before one was found"
             )
         return PlanResult(status, [start_cell], [], [q_init], data, stats)
-    if isinstance(found, ApmdpPlan):
+    if isinstance(found, ApmdpPlan | SlipperyPlan):
         policy = found.policy
     elif slip > 0:
         policy = {}
         for q in np.unique(found.product_q):
             sel = found.product_q == q
-            row = np.full(world_mdp().n_states, -1, dtype=np.int64)
+            row = np.full(world_mdp().n_states, -1, dtype=np.int8)
             row[found.product_cell[sel]] = found.policy[sel]
-            policy[int(q)] = row.tolist()
+            row.setflags(write=False)
+            policy[int(q)] = row
     if settings.objective == Objective.STEPS:
-        if hasattr(found, "expected"):
+        if isinstance(found, SlipperyPlan):
+            pass  # the semi-MDPs' estimate; the exact evaluation reports the policy's value
+        elif hasattr(found, "expected"):
             expected = float(found.expected)
         elif slip == 0:
             expected = float(len(found.actions))
@@ -358,6 +418,45 @@ def _plan(
         policy=policy,
         expected_steps=expected,
     )
+
+
+#: ``stats.note`` of a plan whose edges were solved as semi-MDPs.
+SEMI_MDP_NOTE = "slippery world: AP-MDP's edges solved as semi-MDPs over room options (level 1)"
+
+
+def _semi_mdp(options: PlanOptions) -> bool:
+    """Whether AP-MDP solves the edges as semi-MDPs over room options (slippery, steps)."""
+    return (
+        options.slip > 0
+        and options.method is Method.APMDP
+        and options.level_rule is LevelRule.SEMANTIC
+        and options.objective is Objective.STEPS
+    )
+
+
+def _plan_slippery(
+    world: World, task: Task, start: int, slip: float, stats: PlanStats, options: PlanOptions
+) -> SlipperyPlan | None:
+    """AP-MDP's semi-MDP planner (:func:`apmdp.plan.slippery.plan_slippery`), timed."""
+    ctx = context_of(world)
+    built_before = ctx.build_seconds
+    letter = ctx.cell_letters(task.propositions)
+    guards = edge_guards_of(ctx, ctx.edges(letter, task.delta), task, letter)
+    found = plan_slippery(
+        ctx,
+        world,
+        task,
+        start,
+        slip,
+        stats,
+        guards=guards,
+        letters=letter,
+        max_paths=options.max_paths,
+    )
+    built = ctx.build_seconds - built_before
+    if built > 0:
+        stats.add_time("build", built)
+    return found
 
 
 def _failure_status(world_mdp: MDP, data: Task, start: int, settings: SolverSettings) -> PlanStatus:

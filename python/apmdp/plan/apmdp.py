@@ -15,17 +15,20 @@ and the automaton (P-MDP), which is complete; the fallback is recorded in the st
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import pairwise
 
 import numpy as np
+from numpy.typing import NDArray
 
 from apmdp.env.world import World
 from apmdp.errors import PlanCheckError
 from apmdp.mdp import MDP
-from apmdp.plan.context import PlanningContext, context_of
+from apmdp.plan.context import EdgeCache, PlanningContext, context_of
 from apmdp.plan.decompose import simple_paths
 from apmdp.plan.guards import Guard, MaskGuard
+from apmdp.plan.letters import CellLetters
 from apmdp.plan.level0 import SlipperySolver
 from apmdp.plan.levels import LevelSolver
 from apmdp.plan.options import LevelRule, Refine
@@ -45,7 +48,23 @@ class ApmdpPlan:
     cells: tuple[int, ...]
     actions: tuple[int, ...]
     states: tuple[int, ...]
-    policy: dict[int, list[int]] | None = None
+    policy: dict[int, NDArray[np.int8]] | None = None
+
+
+def edge_guards_of(
+    ctx: PlanningContext, edges: EdgeCache, task: Task, letter: CellLetters
+) -> Callable[[int, int], tuple[Guard, Guard]]:
+    """``(q, q2) -> (goal, stay)``: an edge's guards, kept in the labelling's edge cache."""
+    edge_sets = edges.sets
+
+    def masks(q: int, q2: int) -> tuple[Guard, Guard]:
+        got = edge_sets.get((q, q2))
+        if got is None:
+            row = task.delta[q]  # the letters of edge_guards(task.delta, q, q2)
+            got = edge_sets[(q, q2)] = (ctx.guard(row == q2, letter), ctx.guard(row == q, letter))
+        return got
+
+    return masks
 
 
 def _syntactic_level(world: World, top: int, task: Task, src: int, dst: int) -> int:
@@ -63,7 +82,7 @@ def _policy(
     path: tuple[int, ...],
     seg: Segment,
     solved: list[tuple[Guard, Guard]],
-) -> dict[int, list[int]]:
+) -> dict[int, NDArray[np.int8]]:
     """Per automaton state of the path, the level-0 sub-policy it follows (slip > 0).
 
     ``solved[i]`` are the guards edge i was solved with (after a hand-off repair, its goal
@@ -74,7 +93,7 @@ def _policy(
         PlanCheckError: a solved edge has no policy (a bug in apmdp: a solved plan is
             never returned without the policy it was extracted from).
     """
-    out: dict[int, list[int]] = {}
+    out: dict[int, NDArray[np.int8]] = {}
     at = 0
     for (q, q2), (goal, stay) in zip(pairwise(path), solved, strict=True):
         pol = levels.policy_of(seg.cells[at], goal, stay)
@@ -83,7 +102,7 @@ def _policy(
                 f"AP-MDP's plan on path {list(path)} has no policy for edge {q} -> {q2} "
                 f"from cell index {seg.cells[at]}"
             )
-        out[q] = pol.tolist()
+        out[q] = pol.astype(np.int8)
         at += 1
         while not goal.has(seg.cells[at]):
             at += 1
@@ -187,17 +206,10 @@ def plan_apmdp(
     # The edges' guards and levels are functions of the table and the labelling: shared
     # by every call on them (the syntactic rule reads the guards' formulas: per call).
     edges = ctx.edges(letter, task.delta)
-    edge_sets = edges.sets
     edge_level: dict[tuple[int, int], int] = (
         {} if rule is LevelRule.SYNTACTIC else edges.levels.setdefault((rule, landmarks), {})
     )
-
-    def masks(q: int, q2: int) -> tuple[Guard, Guard]:
-        got = edge_sets.get((q, q2))
-        if got is None:
-            row = task.delta[q]  # the letters of edge_guards(task.delta, q, q2)
-            got = edge_sets[(q, q2)] = (ctx.guard(row == q2, letter), ctx.guard(row == q, letter))
-        return got
+    masks = edge_guards_of(ctx, edges, task, letter)
 
     def level_of(q: int, q2: int, goal: Guard, stay: Guard) -> int:
         if rule is LevelRule.LEVEL0:

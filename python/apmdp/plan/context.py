@@ -15,7 +15,10 @@ planning call on the world:
 - the block masks of "reach block b2, stay in block b" one level down,
 - a few sets of blocks (a floor) as local level-0 models (:class:`LocalRegion`), for the
   level-0 sub-problems that stay in them (kept up to :data:`REGION_STATES` states; a
-  larger one is not kept).
+  larger one is not kept),
+- per slip probability, every room's options toward its neighbours with their models
+  (:class:`~apmdp.plan.slippery.WorldOptions`), kept in an LRU bounded by their bytes
+  (:data:`OPTION_BYTES`; the latest is kept whatever its size).
 
 Nothing here is proportional to the world per cached room: a room's local model indexes
 only its own cells and rim. A context is found with :func:`context_of`; contexts of at
@@ -50,6 +53,7 @@ from apmdp.plan.guards import (
     letter_blocks_of_layout,
 )
 from apmdp.plan.letters import CellLetters, layout_of
+from apmdp.plan.slippery import WorldOptions, build_world_options
 from apmdp.plan.solver import Hop
 
 __all__ = [
@@ -85,6 +89,8 @@ CHILDREN_BYTES = 1 << 26
 #: Local states kept in the cache of block sets' local models (a larger model on its own
 #: is not kept: the planning call that asked for it keeps it while it runs).
 REGION_STATES = 1 << 23
+#: Bytes of option models kept (rooms' options, over every slip probability asked about).
+OPTION_BYTES = 1 << 28
 #: Cells per chunk when a block set's local model is built (bounds its temporaries).
 REGION_CHUNK = 1 << 20
 #: Runs of consecutive cells at least this long (on average) are read run by run.
@@ -294,6 +300,7 @@ class PlanningContext:
         self._regions: LRU[tuple[int, bytes], LocalRegion] = LRU(
             None, REGION_STATES, keep=0, lock=lock
         )
+        self._options: LRU[float, WorldOptions] = LRU(None, OPTION_BYTES, keep=1, lock=lock)
         # Per thread: a planning call reads the builds of its own thread only, also when
         # other threads plan on the same world (and build into the shared caches) meanwhile.
         self._built = threading.local()
@@ -429,6 +436,30 @@ class PlanningContext:
         got = self._regions.put(key, got, int(cells.shape[0]))
         self._add_build(time.perf_counter() - t0)
         return got
+
+    def world_options(self, slip: float) -> tuple[WorldOptions, int]:
+        """Every room's options toward its neighbours on the world moving with ``slip``.
+
+        Built on first use (:func:`~apmdp.plan.slippery.build_world_options`) and kept
+        (an LRU over slip probabilities, by bytes: :data:`OPTION_BYTES`, the latest kept
+        whatever its size).
+
+        Returns:
+            The options, and the number of options this call built (0 when kept).
+        """
+        got = self._options.get(slip)
+        if got is not None:
+            return got, 0
+        t0 = time.perf_counter()
+        built = build_world_options(self._alive(), slip)
+        got = self._options.put(slip, built, built.nbytes)
+        self._add_build(time.perf_counter() - t0)
+        return got, built.n_options
+
+    @property
+    def cached_options(self) -> int:
+        """Number of slip probabilities whose options the context keeps."""
+        return len(self._options)
 
     def closure(self, level: int, seeds: np.ndarray, through: np.ndarray) -> np.ndarray:
         """The blocks of ``level`` reached from ``seeds`` through blocks of ``through``.

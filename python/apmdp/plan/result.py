@@ -8,6 +8,9 @@ from dataclasses import asdict, dataclass, field
 from enum import StrEnum
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 if TYPE_CHECKING:
     from apmdp.plan.check import CheckReport
     from apmdp.plan.task import Task
@@ -151,9 +154,12 @@ class PlanResult:
         task: the :class:`~apmdp.plan.task.Task` planned (its formula, automaton and
             arrays), ``None`` when it could not be built (the automaton passed its budget).
         stats: measurements (see :class:`PlanStats`).
-        policy: for stochastic worlds, the action id per cell index along the automaton
-            states of the plan, as ``{automaton_state: [action per cell]}``; ``None`` when
-            the world is deterministic.
+        policy: for stochastic worlds, the policy over (cell, automaton state), as
+            ``{automaton_state: int8[n_cells]}``: the action id at each cell index (-1
+            where it has none), read-only numpy arrays; ``None`` when the world is
+            deterministic. AP-MDP's is defined at every cell of every automaton state the
+            start can lead to (a slip can carry the robot off the plan); P-MDP's on the
+            product states its solve considered.
         expected_steps: the expected number of actions of the policy from the start: in
             deterministic worlds, for ``objective="steps"``, equal to ``length``; in
             slippery worlds (either objective) the exact value of the returned policy
@@ -177,7 +183,7 @@ class PlanResult:
     automaton_states: list[int]
     task: Task | None
     stats: PlanStats
-    policy: dict[int, list[int]] | None = None
+    policy: dict[int, NDArray[np.int8]] | None = None
     expected_steps: float | None = None
     success_probability: float | None = None
     check: CheckReport | None = None

@@ -1,0 +1,1131 @@
+"""AP-MDP on slippery worlds: room options, one semi-MDP per automaton edge, and the policy.
+
+A slippery world's moves do not always end where they aim, so an abstract action "go to
+the next room" is not deterministic. It is an *option* instead (:class:`WorldOptions`):
+for a room and a neighbouring block, the room's local slippery model (its cells, and the
+cells one move outside as terminals) is solved for a policy that leaves into that block
+(maximal probability first, then fewest expected steps), and its *model* is kept: the
+expected steps and the distribution of the cell where it leaves, from the uniform
+distribution over the room's entry cells. Option models are functions of the world and
+the slip only: the planning context keeps them (:meth:`PlanningContext.world_options`).
+
+An automaton edge ``q -> q2`` (goal cells G, stay cells S) is then a hybrid semi-MDP
+(:func:`solve_edge`):
+
+- a room all of whose cells are in S ("pure stay room") is one abstract state whose
+  actions are its options (cost: the option's mean steps, outcome: its exit distribution);
+- G cells are the target and cells in neither S nor G the failure (absorbing);
+- every other room ("mixed": a landmark's room, a single goal cell's room), and the
+  start's room, is expanded into its S cells, each with the world's six slippery rows.
+
+It is solved over all its states, so its policy is defined everywhere: in a pure stay
+room the chosen option's action at every cell, in an expanded room the semi-MDP's own
+action, and at a cell the automaton can enter ``q`` on without it being a stay cell (the
+start, a goal cell read twice) the action of a one-step look-ahead on the semi-MDP's
+values. :func:`plan_slippery` composes these policies over the automaton's states into
+the hierarchical policy over (cell, automaton state) and reports its nominal execution
+(no slip) as the plan.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from itertools import pairwise
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from apmdp.env.world import World
+from apmdp.mdp import MDP
+from apmdp.plan.decompose import simple_paths
+from apmdp.plan.guards import Guard, LetterGuard
+from apmdp.plan.letters import CellLetters
+from apmdp.plan.result import PathOutcome, PathStatus, PlanStats
+from apmdp.plan.task import Task
+from apmdp.solve import SolveResult, solve
+
+if TYPE_CHECKING:
+    from apmdp.plan.context import PlanningContext
+
+__all__ = [
+    "EdgeSolution",
+    "SlipperyPlan",
+    "WorldOptions",
+    "build_world_options",
+    "plan_slippery",
+    "solve_edge",
+]
+
+#: Probabilities within this of the best count as the best (the look-ahead's ties).
+PROB_TOL = 1e-12
+#: An edge numbers every cell once (``EdgeLayout.dense``) when the world has at most this
+#: many cells per successor entry it maps.
+DENSE_RATIO = 4
+#: Action ids of the worlds' moves.
+N_ACTIONS = 6
+
+
+# ---------------------------------------------------------------------- option models
+
+
+class OptionModel:
+    """One option's model (the fields of the core's ``option_models``, computed in numpy).
+
+    Attributes:
+        cells: int64[m], the block's states (sorted).
+        action: int32[m], row index within the state, -1 where Pmax(exit into
+            ``toward``) = 0 (or, without the lexicographic objective, where it is below 1).
+        steps: f64[m], expected steps until the option ends (+inf where ``action`` is -1).
+        p_target: f64[m], the maximal probability of leaving into ``toward``.
+        entry: int64[e], cells of the block that a row of a state outside it reaches.
+        exit_cells: int64[r], states outside the block where the option ends.
+        exit_probs: f64[r], their probabilities from the uniform distribution over
+            ``entry`` (over ``cells`` when ``entry`` is empty).
+        mean_steps: expected steps from that same distribution.
+        p_stuck: the probability, from that distribution, of reaching a state without
+            action.
+    """
+
+    __slots__ = (
+        "action",
+        "cells",
+        "entry",
+        "exit_cells",
+        "exit_probs",
+        "mean_steps",
+        "p_stuck",
+        "p_target",
+        "steps",
+    )
+
+    def __init__(
+        self,
+        cells: NDArray[np.int64],
+        action: NDArray[np.int32],
+        steps: NDArray[np.float64],
+        p_target: NDArray[np.float64],
+        entry: NDArray[np.int64],
+        exit_cells: NDArray[np.int64],
+        exit_probs: NDArray[np.float64],
+        mean_steps: float,
+        p_stuck: float,
+    ) -> None:
+        self.cells = cells
+        self.action = action
+        self.steps = steps
+        self.p_target = p_target
+        self.entry = entry
+        self.exit_cells = exit_cells
+        self.exit_probs = exit_probs
+        self.mean_steps = mean_steps
+        self.p_stuck = p_stuck
+
+
+def _rows_of(
+    state_ptr: NDArray[np.int64], row_ptr: NDArray[np.int64], states: NDArray[np.int64]
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """The rows of ``states`` and their entries: ``(row owner, entry index, row ptr)``.
+
+    ``owner[i]`` is the index (into the states' concatenated rows) of entry ``i``'s row,
+    ``entry[i]`` its index into the CSR's ``col``/``prob``, ``ptr`` the rows' entry ranges
+    (relative); rows of state ``states[j]`` are consecutive, in the state's order.
+    """
+    r0, r1 = state_ptr[states], state_ptr[states + 1]
+    n_rows = r1 - r0
+    rows = np.repeat(r0 - np.cumsum(n_rows) + n_rows, n_rows) + np.arange(int(n_rows.sum()))
+    lo, hi = row_ptr[rows], row_ptr[rows + 1]
+    length = hi - lo
+    ptr = np.zeros(rows.shape[0] + 1, dtype=np.int64)
+    np.cumsum(length, out=ptr[1:])
+    owner = np.repeat(np.arange(rows.shape[0], dtype=np.int64), length)
+    entry = lo[owner] + np.arange(int(ptr[-1]), dtype=np.int64) - ptr[owner]
+    return owner, entry, ptr
+
+
+class Lexicographic(NamedTuple):
+    """The lexicographic ``steps`` solution of an MDP over all its states.
+
+    Attributes:
+        policy: int64 per state, the chosen row index within the state (-1: none, on
+            terminal states and where the target cannot be reached).
+        steps: expected steps to the target where it is reached with probability 1,
+            +inf elsewhere.
+        to_end: expected steps until the run ends (target, avoid, or a state from which
+            the target cannot be reached) under ``policy``.
+        probability: the maximal probability of reaching the target, per state.
+        result: the core's solve.
+    """
+
+    policy: NDArray[np.int64]
+    steps: NDArray[np.float64]
+    to_end: NDArray[np.float64]
+    probability: NDArray[np.float64]
+    result: SolveResult
+
+
+def lexicographic(
+    mdp: MDP,
+    target: NDArray[np.bool_],
+    avoid: NDArray[np.bool_],
+    v0: NDArray[np.float64] | None = None,
+) -> Lexicographic:
+    """Maximal probability of ``target`` first, then fewest steps, on every state of ``mdp``.
+
+    The core's ``steps`` objective over all the states (no start): the probability is of
+    reaching ``target`` without entering ``avoid``, the steps are those until the run ends.
+    """
+    res = solve(mdp, objective="steps", target=target, avoid=avoid, tol=1e-7, v0=v0)
+    assert res.probability is not None and res.steps_to_end is not None
+    return Lexicographic(
+        np.asarray(res.policy, dtype=np.int64),
+        np.asarray(res.values, dtype=np.float64),
+        np.asarray(res.steps_to_end, dtype=np.float64),
+        np.asarray(res.probability, dtype=np.float64),
+        res,
+    )
+
+
+def option_models_numpy(
+    mdp: MDP, block_of: NDArray[np.integer], options: NDArray[np.int64]
+) -> list[OptionModel]:
+    """The option models of ``options`` (rows ``(block, toward)``), in numpy.
+
+    The option's local model is the block's states and its rim (the states outside it
+    reached in one row) as terminals; its target is the rim states in block ``toward``,
+    its avoid the other rim states. It is solved with the ``steps`` objective over all its
+    states; the exit distribution and the mean steps from the uniform distribution over
+    the entry states are the absorbing chain's (a dense linear solve: small blocks only).
+    """
+    state_ptr, row_ptr, col, prob = mdp.to_csr()
+    block_of = np.asarray(block_of)
+    out: list[OptionModel] = []
+    by_block: dict[int, tuple[NDArray[np.int64], ...]] = {}
+    for b, t in np.asarray(options, dtype=np.int64).tolist():
+        local = by_block.get(b)
+        if local is None:
+            local = by_block[b] = _local_block(state_ptr, row_ptr, col, prob, block_of, b)
+        out.append(_option_of(local, block_of, t))
+    return out
+
+
+def _local_block(
+    state_ptr: NDArray[np.int64],
+    row_ptr: NDArray[np.int64],
+    col: NDArray[np.int64],
+    prob: NDArray[np.float64],
+    block_of: NDArray[np.integer],
+    block: int,
+) -> tuple[NDArray[np.int64], ...]:
+    """A block's local model: ``(cells, rim, local state_ptr, row_ptr, col, prob, entry)``."""
+    cells = np.flatnonzero(block_of == block).astype(np.int64)
+    _, entry, ptr = _rows_of(state_ptr, row_ptr, cells)
+    succ = col[entry]
+    m = cells.shape[0]
+    pos = np.searchsorted(cells, succ)
+    inside = cells[np.minimum(pos, m - 1)] == succ
+    rim = np.unique(succ[~inside]).astype(np.int64)
+    local = np.where(inside, pos, m + np.searchsorted(rim, succ))
+    n_rows = state_ptr[cells + 1] - state_ptr[cells]
+    k = m + rim.shape[0]
+    # the rim states: one self-loop row each
+    loops = np.arange(1, rim.shape[0] + 1)
+    sp = np.concatenate([[0], np.cumsum(n_rows), int(n_rows.sum()) + loops])
+    rp = np.concatenate([ptr, ptr[-1] + np.arange(1, rim.shape[0] + 1)])
+    lc = np.concatenate([local, np.arange(m, k)])
+    lp = np.concatenate([prob[entry], np.ones(rim.shape[0])])
+    # entry: cells of the block that a row of a rim state reaches
+    _, r_entry, _ = _rows_of(state_ptr, row_ptr, rim)
+    r_succ = col[r_entry]
+    r_pos = np.searchsorted(cells, r_succ)
+    r_in = cells[np.minimum(r_pos, m - 1)] == r_succ
+    ent = np.unique(r_pos[r_in]).astype(np.int64)
+    return cells, rim, sp.astype(np.int64), rp.astype(np.int64), lc.astype(np.int64), lp, ent
+
+
+def _option_of(
+    local: tuple[NDArray[np.int64], ...], block_of: NDArray[np.integer], toward: int
+) -> OptionModel:
+    cells, rim, sp, rp, lc, lp, ent = local
+    m, r = cells.shape[0], rim.shape[0]
+    k = m + r
+    target = np.zeros(k, dtype=bool)
+    target[m:] = block_of[rim] == toward
+    avoid = np.zeros(k, dtype=bool)
+    avoid[m:] = ~target[m:]
+    lex = lexicographic(MDP(sp, rp, lc, lp), target, avoid)
+    action = np.asarray(lex.policy[:m], dtype=np.int32)
+    values = np.asarray(lex.to_end[:m], dtype=np.float64)
+    p_target = lex.probability[:m]
+    # The absorbing chain of the option's policy over the acting states.
+    acts = action >= 0
+    rows = sp[:m] + np.maximum(action, 0)
+    q = np.zeros((m, k))
+    for i in np.flatnonzero(acts).tolist():
+        lo, hi = int(rp[rows[i]]), int(rp[rows[i] + 1])
+        np.add.at(q[i], lc[lo:hi], lp[lo:hi])
+    start = np.zeros(m)
+    src = ent if ent.shape[0] else np.arange(m)
+    start[src] = 1.0 / src.shape[0]
+    # visits x: x = start + x Q  over acting states; mass on a non-acting state is stuck
+    a_idx = np.flatnonzero(acts)
+    qa = q[np.ix_(a_idx, a_idx)]
+    visits = np.zeros(m)
+    if a_idx.shape[0]:
+        visits[a_idx] = np.linalg.solve((np.eye(a_idx.shape[0]) - qa).T, start[a_idx])
+    flow = visits @ q  # mass arriving at every local state in one step from an acting state
+    stuck_in = start.copy()
+    stuck_in[a_idx] = 0.0
+    stuck_in[~acts] += flow[:m][~acts]
+    exit_mass = flow[m:]
+    keep = exit_mass > 0
+    return OptionModel(
+        cells,
+        action,
+        np.where(acts, values, np.inf),
+        p_target,
+        cells[ent],
+        rim[keep],
+        exit_mass[keep],
+        float(visits.sum()),
+        float(stuck_in.sum()),
+    )
+
+
+@dataclass(frozen=True)
+class WorldOptions:
+    """Every room's options toward each of its neighbouring rooms, side by side.
+
+    Option ``o`` belongs to room ``room[o]`` (options in room order: room ``r``'s are
+    ``room_ptr[r]:room_ptr[r + 1]``, in the order of its neighbours).
+
+    Attributes:
+        slip: the slip probability they were built for.
+        room_ptr: int64[n_rooms + 1], each room's options.
+        cells: int64[n_cells], the cells grouped by room (each room's ascending).
+        cell_ptr: int64[n_rooms + 1], each room's cells in ``cells``.
+        room: int64[k], the room of each option.
+        local: int64[k], the option's index among its room's.
+        toward: int64[k], the neighbouring room it leaves into.
+        mean_steps: f64[k], expected steps until the option ends (leaves the room), from
+            the uniform distribution over the room's entry cells.
+        p_stuck: f64[k], the probability of reaching a cell where the option has no
+            action (from the same distribution).
+        action: int8, each option's action at each cell of its room (-1 where it cannot
+            leave into its block): option ``o``'s are ``action[action_ptr[o]:
+            action_ptr[o + 1]]``, aligned with its room's cells.
+        action_ptr: int64[k + 1].
+        exit_ptr: int64[k + 1], option ``o``'s exits are ``exit_cells[exit_ptr[o]:
+            exit_ptr[o + 1]]``.
+        exit_cells: int64, cells outside the room where an option ends; -1 (last, if
+            any) for the mass that reaches a cell without action.
+        exit_probs: f64, their probabilities (from the same uniform distribution).
+    """
+
+    slip: float
+    room_ptr: NDArray[np.int64]
+    cells: NDArray[np.int64]
+    cell_ptr: NDArray[np.int64]
+    room: NDArray[np.int64]
+    local: NDArray[np.int64]
+    toward: NDArray[np.int64]
+    mean_steps: NDArray[np.float64]
+    p_stuck: NDArray[np.float64]
+    action: NDArray[np.int8]
+    action_ptr: NDArray[np.int64]
+    exit_ptr: NDArray[np.int64]
+    exit_cells: NDArray[np.int64]
+    exit_probs: NDArray[np.float64]
+
+    @property
+    def n_options(self) -> int:
+        """Number of options."""
+        return int(self.room.shape[0])
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the arrays (the planning context's cache is bounded by them)."""
+        return sum(
+            int(a.nbytes)
+            for a in (
+                self.room_ptr,
+                self.cells,
+                self.cell_ptr,
+                self.room,
+                self.local,
+                self.toward,
+                self.mean_steps,
+                self.p_stuck,
+                self.action,
+                self.action_ptr,
+                self.exit_ptr,
+                self.exit_cells,
+                self.exit_probs,
+            )
+        )
+
+    def cells_of(self, options: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int8]]:
+        """The cells of the options' rooms and each option's action there (concatenated)."""
+        owner, entry = _gather(self.action_ptr[options], self.action_ptr[options + 1])
+        first = self.cell_ptr[self.room[options]]
+        offset = entry - self.action_ptr[options][owner]
+        return self.cells[first[owner] + offset], self.action[entry]
+
+    def room_cells(self, rooms: NDArray[np.int64]) -> NDArray[np.int64]:
+        """The cells of ``rooms`` (concatenated, each room's ascending)."""
+        _, entry = _gather(self.cell_ptr[rooms], self.cell_ptr[rooms + 1])
+        return self.cells[entry]
+
+
+def build_world_options(world: World, slip: float) -> WorldOptions:
+    """Every room's options toward each of its neighbouring rooms, with their models.
+
+    Args:
+        world: the world.
+        slip: the slip probability (> 0).
+
+    Returns:
+        The :class:`WorldOptions`.
+    """
+    h = world.hierarchy
+    g = h.graph(1)
+    boc = np.asarray(h.block_of_cell(1))
+    nb = g.n_blocks
+    table, degree = g.table, np.asarray(g.degree, dtype=np.int64)
+    room = np.repeat(np.arange(nb, dtype=np.int64), degree)
+    local = np.arange(room.shape[0]) - np.repeat(np.cumsum(degree) - degree, degree)
+    toward = np.asarray(table, dtype=np.int64)[room, local]
+    models = option_models_numpy(world.to_mdp(slip), boc, np.stack([room, toward], axis=1))
+    cells = np.argsort(boc, kind="stable").astype(np.int64)
+    cell_ptr = np.zeros(nb + 1, dtype=np.int64)
+    np.cumsum(np.bincount(boc, minlength=nb), out=cell_ptr[1:])
+    p_stuck = np.array([o.p_stuck for o in models], dtype=np.float64)
+    # the mass that reaches a cell without action ends "at cell -1"
+    ex_cells = [np.append(o.exit_cells, -1) if o.p_stuck > 0 else o.exit_cells for o in models]
+    ex_probs = [
+        np.append(o.exit_probs, o.p_stuck) if o.p_stuck > 0 else o.exit_probs for o in models
+    ]
+    room_ptr = np.zeros(nb + 1, dtype=np.int64)
+    np.cumsum(degree, out=room_ptr[1:])
+
+    def ptr(sizes: list[int]) -> NDArray[np.int64]:
+        out = np.zeros(len(sizes) + 1, dtype=np.int64)
+        np.cumsum(sizes, out=out[1:])
+        return out
+
+    empty = [np.zeros(0)]
+    return WorldOptions(
+        float(slip),
+        room_ptr,
+        cells,
+        cell_ptr,
+        room,
+        local.astype(np.int64),
+        toward,
+        np.array([o.mean_steps for o in models], dtype=np.float64),
+        p_stuck,
+        np.concatenate([o.action for o in models] or empty).astype(np.int8),
+        ptr([o.action.shape[0] for o in models]),
+        ptr([c.shape[0] for c in ex_cells]),
+        np.concatenate(ex_cells or empty).astype(np.int64),
+        np.minimum(np.concatenate(ex_probs or empty), 1.0),
+    )
+
+
+# ---------------------------------------------------------------------- one edge
+
+#: The semi-MDP's target (a goal cell reached) and failure states.
+TARGET, FAILURE = 0, 1
+
+
+def _room_sets(
+    guard: Guard, sizes: NDArray[np.int64], boc: NDArray[np.integer]
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """Per room: whether some / every one of its cells is in ``guard``.
+
+    Read off the blocks' letters for a plain letter guard (no pass over the cells); else
+    counted over the guard's mask.
+    """
+    some = np.asarray(guard.any_blocks(1), dtype=bool)
+    if isinstance(guard, LetterGuard) and guard.unrestricted:
+        bits = guard.lb.bits[1]
+        if bits is not None:
+            return some, (bits & ~np.int64(guard.bits)) == 0
+    counts = np.bincount(boc[guard.mask], minlength=sizes.shape[0])
+    return some, counts == sizes
+
+
+@dataclass(frozen=True)
+class EdgeLayout:
+    """How the cells map to the states of an edge's semi-MDP.
+
+    State :data:`TARGET` is a goal cell reached, :data:`FAILURE` a cell in neither guard,
+    then one state per pure stay room (``room_state``), then one per stay cell of an
+    expanded room (``expanded``, sorted, from state ``base`` on). ``dense``, when given, is
+    the state of every cell (a lookup instead of the guards' and rooms').
+    """
+
+    goal: Guard
+    stay: Guard
+    boc: NDArray[np.integer]
+    room_state: NDArray[np.int64]
+    expanded: NDArray[np.int64]
+    base: int
+    dense: NDArray[np.int32] | None = None
+
+    @property
+    def n_states(self) -> int:
+        """The semi-MDP's number of states."""
+        return self.base + int(self.expanded.shape[0])
+
+    def state_of(self, cells: NDArray[np.int64]) -> NDArray[np.int64]:
+        """The state of each of ``cells`` once the automaton has read it (-1: failure)."""
+        if self.dense is not None:
+            return np.where(cells >= 0, self.dense[cells], FAILURE).astype(np.int64)
+        out = np.full(cells.shape[0], FAILURE, dtype=np.int64)
+        real = cells >= 0
+        if not real.all():
+            out[real] = self.state_of(cells[real])
+            return out
+        s = self.stay.at(cells)
+        rs = self.room_state[self.boc[cells]]
+        pure = s & (rs >= 0)
+        out[pure] = rs[pure]
+        fine = s & (rs < 0)
+        if fine.any():
+            c = cells[fine]
+            exp = self.expanded
+            pos = np.searchsorted(exp, c)
+            if not bool((exp[np.minimum(pos, exp.shape[0] - 1)] == c).all()):
+                raise AssertionError("a stay cell outside the semi-MDP's rooms (a bug in apmdp)")
+            out[fine] = self.base + pos
+        out[self.goal.at(cells)] = TARGET
+        return out
+
+
+@dataclass(frozen=True)
+class EdgeSolution:
+    """The semi-MDP of one automaton edge, solved over all its states.
+
+    Attributes:
+        layout: the cells' states.
+        values: expected steps to a goal cell per state (+inf where it is not reached
+            with probability 1).
+        prob: the maximal probability of reaching a goal cell, per state.
+        cell_policy: int8[n_cells], the edge policy's action at every cell (-1 where it
+            has none: outside the stay cells, except the look-ahead cells).
+        csr: the world's slippery rows (for the look-ahead).
+        choice: per pure stay room, the index of the option its state chose.
+    """
+
+    layout: EdgeLayout
+    values: NDArray[np.float64]
+    prob: NDArray[np.float64]
+    cell_policy: NDArray[np.int8]
+    csr: tuple[NDArray[np.int64], NDArray[np.int32], NDArray[np.float64]]
+    choice: dict[int, int]
+
+    def lookahead(
+        self, cells: NDArray[np.int64]
+    ) -> tuple[NDArray[np.int8], NDArray[np.float64], NDArray[np.float64]]:
+        """The best action at each of ``cells`` by one step on the semi-MDP's values.
+
+        The cells are not states themselves (they were read already and lead on): the
+        action maximises the probability of reaching a goal cell, then minimises the
+        expected steps (lowest action id on ties).
+
+        Returns:
+            ``(action, expected steps, probability)`` per cell (-1 / inf / 0 where none).
+        """
+        indptr, indices, probs = self.csr
+        n = cells.shape[0]
+        rows = (cells[:, None] * N_ACTIONS + np.arange(N_ACTIONS)).reshape(-1)
+        lo = indptr[rows]
+        length = indptr[rows + 1] - lo
+        owner = np.repeat(np.arange(rows.shape[0]), length)
+        entry = lo[owner] + np.arange(int(length.sum())) - (np.cumsum(length) - length)[owner]
+        st = self.layout.state_of(indices[entry].astype(np.int64))
+        p = probs[entry]
+        q_prob = np.bincount(owner, weights=p * self.prob[st], minlength=rows.shape[0])
+        q_val = 1.0 + np.bincount(owner, weights=p * self.values[st], minlength=rows.shape[0])
+        q_prob, q_val = q_prob.reshape(n, N_ACTIONS), q_val.reshape(n, N_ACTIONS)
+        best_p = q_prob.max(axis=1)
+        key = np.where(q_prob >= best_p[:, None] - PROB_TOL, q_val, np.inf)
+        first = (q_prob >= best_p[:, None] - PROB_TOL).argmax(axis=1)
+        act = np.where(np.isfinite(key).any(axis=1), key.argmin(axis=1), first)
+        none = best_p <= 0
+        action = np.where(none, -1, act).astype(np.int8)
+        val = np.where(none, np.inf, key[np.arange(n), act])
+        return action, val, np.where(none, 0.0, best_p)
+
+    def value_at(self, cell: int) -> tuple[float, float]:
+        """``(expected steps, probability)`` of the edge from ``cell`` (already read)."""
+        c = np.array([cell], dtype=np.int64)
+        if self.layout.stay.has(cell):
+            s = int(self.layout.state_of(c)[0])
+            return float(self.values[s]), float(self.prob[s])
+        _, v, p = self.lookahead(c)
+        return float(v[0]), float(p[0])
+
+
+def _gather(
+    lo: NDArray[np.int64], hi: NDArray[np.int64]
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Entries ``lo[i]:hi[i]`` of every range ``i``: ``(range index, entry index)``."""
+    length = hi - lo
+    owner = np.repeat(np.arange(lo.shape[0], dtype=np.int64), length)
+    first = np.cumsum(length) - length
+    entry = lo[owner] + np.arange(int(length.sum()), dtype=np.int64) - first[owner]
+    return owner, entry
+
+
+def solve_edge(
+    ctx: PlanningContext,
+    world: World,
+    slip: float,
+    goal: Guard,
+    stay: Guard,
+    *,
+    start_room: int | None,
+    extra: NDArray[np.int64],
+    stats: PlanStats,
+    corridor: NDArray[np.int64] | None = None,
+    fixed: dict[int, int] | None = None,
+    warm: EdgeSolution | None = None,
+) -> EdgeSolution:
+    """The semi-MDP of the edge with ``goal`` and ``stay`` cells, solved over all its states.
+
+    Args:
+        ctx: the world's planning context (keeps the option models).
+        world: the world.
+        slip: the slip probability (> 0).
+        goal: the goal cells.
+        stay: the stay cells.
+        start_room: a room expanded into its cells whatever its kind (the start's), or
+            ``None``.
+        extra: cells (not stay cells) at which the automaton may enter this edge's source
+            state: their action is the look-ahead's.
+        stats: where the solve's counts, the build time and sizes are added.
+        corridor: rooms expanded into their cells (each cell choosing its move).
+        fixed: rooms expanded into their cells, each following the given option (an
+            index into the room's options): their values are the option's from each cell,
+            not the average over the room's entries.
+        warm: an earlier solve of the same edge: its values of the same cells and rooms
+            start the value iteration.
+
+    Returns:
+        The :class:`EdgeSolution`.
+    """
+    t0 = time.perf_counter()
+    built_before = ctx.build_seconds
+    h = ctx.hierarchy
+    g = h.graph(1)
+    boc = h.block_of_cell(1)
+    nb = h.n_blocks(1)
+    sizes = np.asarray(g.sizes, dtype=np.int64)
+    s_some, s_all = _room_sets(stay, sizes, boc)
+    g_some, _ = _room_sets(goal, sizes, boc)
+    pure = s_all & ~g_some
+    avoid_room = ~s_some & ~g_some
+    expand = s_some & ~pure
+    if start_room is not None and pure[start_room]:
+        pure[start_room], expand[start_room] = False, True
+    candidates = np.flatnonzero(pure)
+    wo, n_built = ctx.world_options(slip)
+    # the candidates' options
+    cand = np.flatnonzero(pure[wo.room])
+    # A pure room one of whose options may end on a failure cell is expanded: its cells
+    # choose their own moves there (an option does not tell a failure from another room).
+    e_own, e_at = _gather(wo.exit_ptr[cand], wo.exit_ptr[cand + 1])
+    ex = wo.exit_cells[e_at]
+    real = ex >= 0
+    fails = np.zeros(ex.shape[0], dtype=bool)
+    fails[real] = ~stay.at(ex[real]) & ~goal.at(ex[real])
+    if fails.any():
+        risky = np.unique(wo.room[cand[e_own[fails]]])
+        pure[risky], expand[risky] = False, True
+    if corridor is not None:
+        more = np.zeros(nb, dtype=bool)
+        more[corridor] = True
+        more &= pure
+        pure[more], expand[more] = False, True
+    fixed_rooms = np.zeros(nb, dtype=bool)
+    if fixed:
+        keys = np.array(sorted(fixed), dtype=np.int64)
+        fixed_rooms[keys] = pure[keys]
+        pure &= ~fixed_rooms
+    pure_rooms = np.flatnonzero(pure)
+    n_pure = int(pure_rooms.shape[0])
+    room_state = np.full(nb, -1, dtype=np.int64)
+    room_state[pure_rooms] = 2 + np.arange(n_pure)
+
+    # Expanded cells (world order): -1 where the cell chooses its move, else the action it
+    # follows (a fixed room's option; a cell where the option has none chooses its move).
+    free_cells = wo.room_cells(np.flatnonzero(expand))
+    f_rooms = np.flatnonzero(fixed_rooms)
+    f_opts = np.zeros(0, dtype=np.int64)
+    if fixed is not None and f_rooms.shape[0]:
+        f_opts = wo.room_ptr[f_rooms] + np.array([fixed[r] for r in f_rooms.tolist()])
+    f_cells, f_act = wo.cells_of(f_opts)
+    cells = np.concatenate([free_cells, f_cells])
+    act = np.concatenate([np.full(free_cells.shape[0], -1, dtype=np.int8), f_act])
+    order = np.argsort(cells, kind="stable")
+    cells, act = cells[order], act[order]
+    keep = stay.at(cells)
+    expanded, follows = cells[keep], act[keep]
+    layout = EdgeLayout(goal, stay, boc, room_state, expanded, 2 + n_pure)
+    n_states = layout.n_states
+
+    # Rows, state by state (so the entries come out in row order): the target and the
+    # failure one self-loop each; a pure room its usable options (toward a room that is
+    # not all failure, with a finite mean); an expanded cell its six moves, or the one it
+    # follows.
+    usable = (
+        pure[wo.room] & ~avoid_room[wo.toward] & np.isfinite(wo.mean_steps) & (wo.p_stuck < 1.0)
+    )
+    used = np.flatnonzero(usable)
+    per_room = np.bincount(room_state[wo.room[used]] - 2, minlength=n_pure)
+    n_rows = np.ones(n_states, dtype=np.int64)
+    # a room with no way out keeps one row, to the failure
+    n_rows[2 : 2 + n_pure] = np.maximum(per_room, 1)
+    free = follows < 0
+    n_rows[layout.base :] = np.where(free, N_ACTIONS, 1)
+    state_ptr = np.zeros(n_states + 1, dtype=np.int64)
+    np.cumsum(n_rows, out=state_ptr[1:])
+    total_rows = int(state_ptr[-1])
+    cost = np.ones(total_rows)
+
+    csr = world.transition_csr(slip)
+    indptr, indices, probs = csr
+    # room rows: the usable options in room order (rooms without one get a failure row)
+    o_owner, o_entry = _gather(wo.exit_ptr[used], wo.exit_ptr[used + 1])
+    room_row = np.zeros(used.shape[0], dtype=np.int64)
+    rs = room_state[wo.room[used]]
+    if used.shape[0]:
+        rank = np.arange(used.shape[0]) - np.searchsorted(rs, rs)
+        room_row = state_ptr[rs] + rank
+        cost[room_row] = wo.mean_steps[used]
+    dead = np.zeros(0, dtype=np.int64)
+    has = per_room > 0
+    if n_pure:
+        dead = state_ptr[2 + np.flatnonzero(~has)]
+    # expanded rows, in order
+    first = state_ptr[layout.base : -1]
+    reps = np.where(free, N_ACTIONS, 1)
+    cell_rep = np.repeat(expanded, reps)
+    k = np.arange(cell_rep.shape[0]) - np.repeat(np.cumsum(reps) - reps, reps)
+    world_rows = cell_rep * N_ACTIONS + np.where(np.repeat(free, reps), k, np.repeat(follows, reps))
+    e_owner, e_entry = _gather(indptr[world_rows], indptr[world_rows + 1])
+    owner = np.concatenate(
+        [
+            np.array([0, 1], dtype=np.int64),
+            room_row[o_owner],
+            dead,
+            (first[0] if first.shape[0] else 0) + e_owner,
+        ]
+    )
+    cells_to = np.concatenate([wo.exit_cells[o_entry], indices[e_entry].astype(np.int64)])
+    if world.n_cells <= DENSE_RATIO * cells_to.shape[0]:
+        # cheaper to number every cell once than to ask the guards about these
+        dense = np.full(world.n_cells, FAILURE, dtype=np.int32)
+        dense[wo.room_cells(pure_rooms)] = np.repeat(
+            room_state[pure_rooms], np.diff(wo.cell_ptr)[pure_rooms]
+        )
+        dense[expanded] = layout.base + np.arange(expanded.shape[0])
+        dense[goal.mask] = TARGET
+        layout = EdgeLayout(goal, stay, boc, room_state, expanded, layout.base, dense)
+    mapped = layout.state_of(cells_to)
+    n_room_entries = o_entry.shape[0]
+    col = np.concatenate(
+        [
+            np.array([TARGET, FAILURE], dtype=np.int64),
+            mapped[:n_room_entries],
+            np.full(dead.shape[0], FAILURE, dtype=np.int64),
+            mapped[n_room_entries:],
+        ]
+    )
+    prob = np.concatenate(
+        [np.ones(2), wo.exit_probs[o_entry], np.ones(dead.shape[0]), probs[e_entry]]
+    )
+    if dead.shape[0]:
+        order = np.argsort(owner, kind="stable")
+        owner, col, prob = owner[order], col[order], prob[order]
+    row_ptr = np.zeros(total_rows + 1, dtype=np.int64)
+    np.cumsum(np.bincount(owner, minlength=total_rows), out=row_ptr[1:])
+    target = np.zeros(n_states, dtype=bool)
+    target[TARGET] = True
+    avoid = np.zeros(n_states, dtype=bool)
+    avoid[FAILURE] = True
+    v0 = None
+    if warm is not None:
+        # the values of the same cells and rooms in an earlier solve of the edge
+        v0 = np.zeros(n_states)
+        v0[layout.base :] = warm.values[warm.layout.state_of(expanded)]
+        if n_pure:
+            v0[2 : 2 + n_pure] = warm.values[warm.layout.room_state[pure_rooms]]
+        v0[~np.isfinite(v0)] = 0.0
+        v0[:2] = 0.0
+    t1 = time.perf_counter()
+    lex = lexicographic(MDP(state_ptr, row_ptr, col, prob, cost=cost), target, avoid, v0)
+    t2 = time.perf_counter()
+    _count(stats, lex.result, t2 - t1)
+    values = lex.steps.copy()
+    values[TARGET] = 0.0
+    policy = lex.policy
+
+    cell_policy = np.full(world.n_cells, -1, dtype=np.int8)
+    choice: dict[int, int] = {}
+    if n_pure:
+        row = policy[2 : 2 + n_pure]
+        ok = (row >= 0) & has
+        # the chosen row of room i is its row-th usable option
+        start_of = np.searchsorted(rs - 2, np.arange(n_pure))
+        chosen = used[start_of[ok] + row[ok]]
+        choice = dict(zip(wo.room[chosen].tolist(), wo.local[chosen].tolist(), strict=True))
+        c_cells, c_act = wo.cells_of(chosen)
+        cell_policy[c_cells] = c_act
+    if expanded.shape[0]:
+        cell_policy[expanded] = np.where(free, policy[layout.base :], follows).astype(np.int8)
+    sol = EdgeSolution(layout, values, lex.probability, cell_policy, csr, choice)
+    if extra.shape[0]:
+        act, _, _ = sol.lookahead(extra)
+        cell_policy[extra] = act
+    stats.sizes["abstract_states"] = stats.sizes.get("abstract_states", 0) + n_states
+    stats.sizes["options_built"] = stats.sizes.get("options_built", 0) + n_built
+    reused = int(g.degree[candidates].sum()) - min(n_built, int(g.degree[candidates].sum()))
+    stats.sizes["options_reused"] = stats.sizes.get("options_reused", 0) + reused
+    stats.add_level(1)
+    # the options' build time is the context's (counted by the planner from build_seconds)
+    own = (time.perf_counter() - t0) - (t2 - t1) - (ctx.build_seconds - built_before)
+    stats.add_time("build", own)
+    return sol
+
+
+def _count(stats: PlanStats, res: SolveResult, seconds: float) -> None:
+    """Adds a whole-model solve's counts to the stats (as the planners' solver does)."""
+    stats.add_time("solve", seconds)
+    stats.solves += 1
+    stats.sweeps += res.sweeps
+    stats.backups += res.backups
+    stats.backups_paper += res.backups_paper
+    sizes = stats.sizes
+    sizes["considered_states"] = sizes.get("considered_states", 0) + res.n_considered
+    if not res.converged:
+        stats.converged = False
+
+
+# ---------------------------------------------------------------------- the policy
+
+
+def _reachable_states(delta: NDArray[np.integer], q: int) -> list[int]:
+    """Automaton states reachable from ``q`` (``q`` included), in increasing order."""
+    seen = {q}
+    todo = [q]
+    while todo:
+        p = todo.pop()
+        for t in np.unique(delta[p]).tolist():
+            if t not in seen:
+                seen.add(t)
+                todo.append(t)
+    return sorted(seen)
+
+
+def _first_edge(
+    delta: NDArray[np.integer], q: int, accepting: int, rejecting: int | None
+) -> int | None:
+    """The next state on a shortest automaton path from ``q`` to ``accepting``, if any."""
+    parent: dict[int, int] = {q: q}
+    todo = deque([q])
+    while todo:
+        p = todo.popleft()
+        for t in np.unique(delta[p]).tolist():
+            if t in parent or t == rejecting:
+                continue
+            parent[t] = p
+            if t == accepting:
+                while parent[t] != q:
+                    t = parent[t]
+                return t
+            todo.append(t)
+    return None
+
+
+class Walk(NamedTuple):
+    """A nominal execution: its cells (the start first), actions, and whether it is done.
+
+    ``reached``: it ended in a stop cell (else at a cell without action, or it closed a
+    cycle).
+    """
+
+    cells: list[int]
+    actions: list[int]
+    reached: bool
+
+
+def _walk(succ: NDArray[np.integer], policy: NDArray[np.int8], start: int, stop: Guard) -> Walk:
+    """The nominal execution (no slip) of an edge policy from ``start`` to a ``stop`` cell.
+
+    The policy is deterministic and memoryless, so a cell met twice closes a cycle: the
+    walk stops there (not reached).
+    """
+    cells, actions = [start], []
+    seen = {start}
+    c = start
+    while True:
+        a = int(policy[c])
+        if a < 0:
+            return Walk(cells, actions, False)
+        c = int(succ[c, a])
+        cells.append(c)
+        actions.append(a)
+        if stop.has(c):
+            return Walk(cells, actions, True)
+        if c in seen:
+            return Walk(cells, actions, False)
+        seen.add(c)
+
+
+class Followed(NamedTuple):
+    """An automaton path followed edge by edge.
+
+    Attributes: the semi-MDPs' expected steps summed, the edges' solutions, the nominal
+    length and the edge that failed (``None``: none).
+    """
+
+    total: float
+    sols: list[EdgeSolution]
+    length: int
+    failed: int | None
+
+
+@dataclass(frozen=True)
+class SlipperyPlan:
+    """The hierarchical policy's nominal execution and the policy (see :func:`plan_slippery`).
+
+    Attributes:
+        cells: the plan's cell indices, the start first.
+        actions: the action ids between them.
+        states: the automaton state after each cell.
+        policy: ``{automaton state: int8[n_cells]}``, -1 where there is no action.
+        expected: the semi-MDPs' expected steps along the chosen path (an estimate: the
+            options' models average over their entry cells).
+    """
+
+    cells: tuple[int, ...]
+    actions: tuple[int, ...]
+    states: tuple[int, ...]
+    policy: dict[int, NDArray[np.int8]]
+    expected: float
+
+
+def plan_slippery(
+    ctx: PlanningContext,
+    world: World,
+    task: Task,
+    start: int,
+    slip: float,
+    stats: PlanStats,
+    *,
+    guards: Callable[[int, int], tuple[Guard, Guard]],
+    letters: CellLetters,
+    max_paths: int | None = 1000,
+    refine: bool = True,
+) -> SlipperyPlan | None:
+    """AP-MDP on a slippery world: a semi-MDP per automaton edge, composed into a policy.
+
+    Every simple automaton path from the start's state is followed edge by edge, each edge
+    a semi-MDP solved from the cell where the previous one nominally ended (its room
+    expanded); the path with the fewest expected steps wins. Its edges give the policy of
+    their source states; every other automaton state reachable from the start (a slip can
+    move the automaton off the path) gets the policy of the first edge of its shortest
+    path to acceptance.
+
+    Args:
+        ctx: the world's planning context.
+        world: the world.
+        task: the task over the world's letters.
+        start: the start cell index.
+        slip: the slip probability (> 0).
+        stats: where sizes, paths and counts are recorded.
+        guards: ``(q, q2) -> (goal, stay)`` guards of an edge.
+        letters: the task's labelling of the cells.
+        max_paths: the path bound (``None``: all paths).
+        refine: solve each edge again around its nominal route (see ``refined``).
+
+    Returns:
+        The plan, or ``None`` when no path's semi-MDPs complete it with probability 1 from
+        the start, or the policy's nominal execution does not reach acceptance (the
+        caller falls back to the level-0 route).
+    """
+    delta = task.delta
+    q_init = task.q_after(start)
+    found = simple_paths(delta, q_init, task.accepting, task.rejecting, max_paths=max_paths)
+    stats.paths_total = found.total
+    stats.paths_truncated = found.truncated
+    boc = ctx.hierarchy.block_of_cell(1)
+    succ = world.successor_table()
+    reach = _reachable_states(delta, q_init)
+    memo: dict[tuple[int, int, int], EdgeSolution] = {}
+    entries: dict[int, NDArray[np.int64]] = {}
+
+    def entry_cells(q: int) -> NDArray[np.int64]:
+        """Cells, not stay cells of ``q``, on which the automaton can enter ``q``."""
+        got = entries.get(q)
+        if got is None:
+            ent = np.zeros(delta.shape[1], dtype=bool)
+            for p in reach:
+                if p != q:
+                    ent |= delta[p] == q
+            ent &= delta[q] != q
+            got = np.zeros(0, dtype=np.int64)
+            if ent.any():
+                got = np.flatnonzero(ctx.guard(ent, letters).mask).astype(np.int64)
+            if q == q_init and delta[q, letters.of(start)] != q:
+                got = np.union1d(got, [start]).astype(np.int64)
+            entries[q] = got
+        return got
+
+    def edge(q: int, q2: int, room: int) -> EdgeSolution:
+        key = (q, q2, room)
+        got = memo.get(key)
+        if got is None:
+            goal, stay = guards(q, q2)
+            got = memo[key] = solve_edge(
+                ctx,
+                world,
+                slip,
+                goal,
+                stay,
+                start_room=None if room < 0 else room,
+                extra=entry_cells(q),
+                stats=stats,
+            )
+        else:
+            stats.memo_hits += 1
+        return got
+
+    graph = ctx.hierarchy.graph(1)
+
+    def refined(
+        q: int, q2: int, h: int, sol: EdgeSolution, route: list[int]
+    ) -> tuple[EdgeSolution, float, Walk] | None:
+        """The edge solved again, refined around its nominal route.
+
+        The route's rooms are expanded (each cell choosing its move) and their pure
+        neighbours follow the options they chose, cell by cell (their values are then
+        the option's from each entry cell, not the room's average).
+        """
+        rooms = np.unique(boc[np.array(route, dtype=np.int64)])
+        near = np.unique(graph.table[rooms].reshape(-1))
+        fixed = {r: sol.choice[r] for r in near.tolist() if r in sol.choice}
+        for r in rooms.tolist():
+            fixed.pop(r, None)
+        goal, stay = guards(q, q2)
+        got = solve_edge(
+            ctx,
+            world,
+            slip,
+            goal,
+            stay,
+            start_room=int(boc[h]),
+            extra=entry_cells(q),
+            stats=stats,
+            corridor=rooms,
+            fixed=fixed,
+            warm=sol,
+        )
+        value, _ = got.value_at(h)
+        if not np.isfinite(value):
+            return None
+        walked = _walk(succ, got.cell_policy, h, goal)
+        return (got, value, walked) if walked.reached else None
+
+    def follow(path: tuple[int, ...], refine_all: bool) -> Followed:
+        """The path's edges in turn from the start, each from where the last one ended.
+
+        An edge whose nominal walk closes a cycle is refined (the cycle's rooms
+        expanded); with ``refine_all`` every edge is.
+        """
+        h, total, sols, length = start, 0.0, [], 0
+        for i, (q, q2) in enumerate(pairwise(path)):
+            sol = edge(q, q2, int(boc[h]))
+            value, _ = sol.value_at(h)
+            walked = _walk(succ, sol.cell_policy, h, sol.layout.goal)
+            if np.isfinite(value) and refine and (refine_all or not walked.reached):
+                better = refined(q, q2, h, sol, walked.cells)
+                if better is not None:
+                    sol, value, walked = better
+            if not (np.isfinite(value) and walked.reached):
+                return Followed(total, sols, length, i)
+            total += value
+            sols.append(sol)
+            length += len(walked.actions)
+            h = walked.cells[-1]
+        return Followed(total, sols, length, None)
+
+    best: tuple[Followed, tuple[int, ...]] | None = None
+    for path in found.paths:
+        got = follow(path, False)
+        failed = got.failed
+        length = got.length
+        status = PathStatus.SOLVED if failed is None else PathStatus.FAILED
+        stats.paths.append(
+            PathOutcome(
+                list(path),
+                [1] * (len(path) - 1 if failed is None else failed + 1),
+                status,
+                length if failed is None else None,
+                failed,
+            )
+        )
+        if failed is None and (best is None or got.total < best[0].total):
+            best = (got, path)
+    if best is None:
+        return None
+    chosen, path = best
+    if refine:
+        # the chosen path again, every edge refined around its nominal route
+        again = follow(path, True)
+        if again.failed is None:
+            chosen = again
+    total, sols = chosen.total, chosen.sols
+    policy: dict[int, NDArray[np.int8]] = {}
+    for (q, _), sol in zip(pairwise(path), sols, strict=True):
+        policy[q] = sol.cell_policy
+    for q in reach:
+        if q in policy or q == task.accepting or q == task.rejecting:
+            continue
+        q2 = _first_edge(delta, q, task.accepting, task.rejecting)
+        if q2 is not None:
+            # an edge already solved from some hand-off serves (its policy is defined
+            # everywhere); else it is solved with no room expanded for a start
+            kept = next((s for (a, b, _), s in memo.items() if (a, b) == (q, q2)), None)
+            policy[q] = (kept if kept is not None else edge(q, q2, -1)).cell_policy
+    for row in policy.values():
+        row.setflags(write=False)
+    # the plan: the policy's nominal execution from the start until acceptance
+    cells, actions, states = [start], [], [q_init]
+    c, q = start, q_init
+    seen = {(c, q)}
+    while True:
+        row = policy.get(q)
+        a = -1 if row is None else int(row[c])
+        if a < 0:
+            break
+        c = int(succ[c, a])
+        q = int(delta[q, letters.of(c)])
+        cells.append(c)
+        actions.append(a)
+        states.append(q)
+        if q == task.accepting or q == task.rejecting or (c, q) in seen:
+            break
+        seen.add((c, q))
+    if q != task.accepting:
+        stats.fallbacks.append(
+            "the slippery policy's nominal execution does not complete the task: level-0 route"
+        )
+        return None
+    return SlipperyPlan(tuple(cells), tuple(actions), tuple(states), policy, total)
