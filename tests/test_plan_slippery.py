@@ -1,0 +1,289 @@
+"""AP-MDP on slippery worlds (apmdp.plan.slippery): room options, the edges' semi-MDPs and the
+hierarchical policy they compose, against P-MDP's optimum and the exact evaluation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import apmdp
+from apmdp import worlds
+from apmdp.bench.tasks import generate_tasks
+from apmdp.env.world import World
+from apmdp.mdp import MDP
+from apmdp.plan.apmdp import edge_guards_of
+from apmdp.plan.context import context_of
+from apmdp.plan.evaluate import evaluate_from_index
+from apmdp.plan.result import PlanResult, PlanStats
+from apmdp.plan.slippery import build_world_options, option_models_numpy, plan_slippery
+from apmdp.plan.task import Task
+
+SLIP = 0.1
+SEMI_MDP = "semi-MDPs over room options"
+
+
+@pytest.fixture(scope="module")
+def e1() -> World:
+    return worlds.get("e1")
+
+
+@pytest.fixture(scope="module")
+def e2() -> World:
+    return worlds.get("e2")
+
+
+@pytest.fixture(scope="module")
+def drone() -> World:
+    return worlds.get("drone")
+
+
+def missing_actions(world: World, res: PlanResult, slip: float) -> list[tuple[int, int]]:
+    """The non-terminal product states (cell, automaton state) that the policy's chain reaches
+    from the start and where the policy has no action (a breadth-first search of its own)."""
+    task = res.task
+    assert task is not None and res.policy is not None
+    indptr, indices, _ = world.transition_csr(slip)
+    start = world.index_of(res.cells[0])
+    todo = [(start, task.q_after(start))]
+    seen = set(todo)
+    missing = []
+    while todo:
+        c, q = todo.pop()
+        row = res.policy.get(q)
+        a = -1 if row is None else int(row[c])
+        if a < 0:
+            missing.append((c, q))
+            continue
+        r = c * 6 + a
+        for c2 in indices[indptr[r] : indptr[r + 1]].tolist():
+            q2 = task.q_after(c2, q)
+            if q2 in (task.accepting, task.rejecting) or (c2, q2) in seen:
+                continue
+            seen.add((c2, q2))
+            todo.append((c2, q2))
+    return missing
+
+
+CASES = [
+    ("e1", "F (room_5 & F room_9)"),
+    ("e1", "!green_room U blue_room"),
+    ("e1", "F landmark_3 & G !room_9"),
+    ("e2", "F (cell_25_10_3 & F cell_26_19_9)"),
+    ("e2", "F cell_1_18_2 & F room_18"),
+    ("e2", "!floor_5 U cell_28_16_1"),
+    ("e2", "F room_15 & G !floor_4"),
+    ("drone", "F (red_room & F blue_room)"),
+    ("drone", "F landmark_1 & F landmark_2"),
+]
+
+
+@pytest.mark.parametrize(("name", "text"), CASES)
+def test_the_policy_acts_wherever_its_chain_goes(name: str, text: str) -> None:
+    world = worlds.get(name)
+    res = apmdp.plan(world, text, slip=SLIP)
+    assert res.solved and SEMI_MDP in res.stats.note and not res.stats.fallbacks
+    assert res.stats.levels_used.get("1", 0) >= 1
+    assert res.check is not None and res.check.ok and res.check.holds
+    assert missing_actions(world, res, SLIP) == []
+    assert res.success_probability == 1.0 and res.expected_steps is not None
+    for row in (res.policy or {}).values():
+        assert isinstance(row, np.ndarray) and row.dtype == np.int8
+        assert row.shape == (world.n_cells,) and not row.flags.writeable
+
+
+def test_never_less_safe_and_close_to_the_optimum_on_e2(e2: World) -> None:
+    tasks = generate_tasks(e2, 16, seed=7).tasks
+    gaps = []
+    for t in tasks:
+        p = apmdp.plan(e2, t.formula, method="pmdp", slip=SLIP)
+        a = apmdp.plan(e2, t.formula, method="apmdp", slip=SLIP)
+        assert a.solved and a.check is not None and a.check.ok
+        if p.success_probability == 1.0:
+            assert a.success_probability is not None
+            assert a.success_probability >= 1.0 - 1e-9
+            assert p.expected_steps is not None and a.expected_steps is not None
+            # never better than the optimum (up to the solves' tolerance)
+            assert a.expected_steps >= p.expected_steps * (1 - 1e-6)
+            gaps.append(a.expected_steps / p.expected_steps - 1)
+    assert len(gaps) == len(tasks)
+    assert float(np.median(gaps)) <= 0.05 and max(gaps) <= 0.15
+
+
+def cell_rooms_world(width: int, height: int) -> World:
+    """A flat world in which every cell is its own room (an option is then exact)."""
+    rooms = np.arange(1, width * height + 1, dtype=np.int64).reshape(width, height, 1)
+    return World(
+        rooms,
+        [1],
+        places={"goal": {"cells": [(width, height, 1)]}, "mid": {"cells": [(width, 1, 1)]}},
+        name="cells",
+    )
+
+
+def semi_mdp_plan(world: World, text: str) -> tuple[float, Task, dict[int, np.ndarray]]:
+    """:func:`plan_slippery` directly: its semi-MDPs' expected steps, the task, the policy."""
+    task = apmdp.task(world, text)
+    ctx = context_of(world)
+    letters = ctx.cell_letters(task.propositions)
+    guards = edge_guards_of(ctx, ctx.edges(letters, task.delta), task, letters)
+    got = plan_slippery(
+        ctx,
+        world,
+        task,
+        world.start_index,
+        SLIP,
+        PlanStats("apmdp", "steps"),
+        guards=guards,
+        letters=letters,
+    )
+    assert got is not None
+    return got.expected, task, got.policy
+
+
+@pytest.mark.parametrize("text", ["F goal", "F (mid & F goal)"])
+def test_semi_mdp_steps_are_the_policys_where_options_are_exact(text: str) -> None:
+    # One cell per room: an option's model is that cell's own, so the semi-MDP's expected
+    # steps are exactly those of the policy it returns (evaluated on the flat product).
+    world = cell_rooms_world(5, 4)
+    expected, task, policy = semi_mdp_plan(world, text)
+    value = evaluate_from_index(world, task, policy, world.start_index, SLIP)
+    assert value.safe and value.expected_steps == pytest.approx(expected, rel=1e-6)
+
+
+def test_semi_mdp_steps_estimate_the_policys_on_e2(e2: World) -> None:
+    # Rooms of 100 cells: the route's rooms are exact, a slip into another room is priced
+    # at the room's average over its entries; the estimate stays close.
+    for text in ("F cell_18_16_5", "!cell_5_2_5 U cell_12_8_9", "F (floor_3 & F room_19)"):
+        expected, task, policy = semi_mdp_plan(e2, text)
+        value = evaluate_from_index(e2, task, policy, e2.start_index, SLIP)
+        assert value.safe and value.expected_steps == pytest.approx(expected, rel=0.03)
+
+
+def test_option_models_agree_with_their_policies(e2: World) -> None:
+    """Each option's model (numpy) against the absorbing chain of its own policy."""
+    mdp = e2.to_mdp(SLIP)
+    boc = np.asarray(e2.hierarchy.block_of_cell(1))
+    g = e2.hierarchy.graph(1)
+    options = np.array([(r, int(b)) for r in (0, 1, 9) for b in g.table[r, : g.degree[r]]])
+    sp, rp, col, prob = mdp.to_csr()
+    for (room, toward), om in zip(
+        options.tolist(), option_models_numpy(mdp, boc, options), strict=True
+    ):
+        cells = om.cells
+        assert np.array_equal(cells, np.flatnonzero(boc == room))
+        assert (om.action >= 0).all() and np.isfinite(om.steps).all()
+        assert om.p_stuck == pytest.approx(0.0, abs=1e-12)
+        assert om.exit_probs.sum() == pytest.approx(1.0, abs=1e-9)
+        assert (boc[om.exit_cells] != room).all()
+        # the chain of the option's policy, by value iteration from each cell
+        m = cells.shape[0]
+        rows = sp[cells] + om.action
+        p_in = np.zeros(m)  # probability of leaving into `toward`
+        steps = np.zeros(m)
+        for _ in range(5000):
+            new_p, new_s = np.zeros(m), np.ones(m)
+            for i, r in enumerate(rows.tolist()):
+                for c, p in zip(col[rp[r] : rp[r + 1]], prob[rp[r] : rp[r + 1]], strict=True):
+                    j = np.searchsorted(cells, c)
+                    if j < m and cells[j] == c:
+                        new_p[i] += p * p_in[j]
+                        new_s[i] += p * steps[j]
+                    elif boc[c] == toward:
+                        new_p[i] += p
+            done = np.abs(new_s - steps).max() < 1e-11 and np.abs(new_p - p_in).max() < 1e-13
+            p_in, steps = new_p, new_s
+            if done:
+                break
+        assert np.allclose(om.steps, steps, rtol=1e-8)
+        assert np.allclose(om.p_target, p_in, atol=1e-9)  # the policy attains Pmax
+        entry = np.searchsorted(cells, om.entry)
+        assert om.mean_steps == pytest.approx(steps[entry].mean(), rel=1e-8)
+        into = boc[om.exit_cells] == toward
+        assert om.exit_probs[into].sum() == pytest.approx(p_in[entry].mean(), abs=1e-9)
+
+
+def test_world_options_hold_every_rooms_options(e1: World) -> None:
+    wo = build_world_options(e1, SLIP)
+    g = e1.hierarchy.graph(1)
+    assert wo.n_options == int(g.degree.sum()) == g.edges.shape[0]
+    assert np.array_equal(np.sort(wo.cells), np.arange(e1.n_cells))
+    for o in range(wo.n_options):
+        r = int(wo.room[o])
+        assert int(wo.toward[o]) == int(g.table[r, int(wo.local[o])])
+        cells, act = wo.cells_of(np.array([o]))
+        assert np.array_equal(np.sort(cells), np.asarray(e1.room_cells(r)))
+        assert act.shape == cells.shape
+        lo, hi = wo.exit_ptr[o], wo.exit_ptr[o + 1]
+        assert wo.exit_probs[lo:hi].sum() == pytest.approx(1.0, abs=1e-9)
+    assert context_of(e1).world_options(SLIP)[0].n_options == wo.n_options
+
+
+def pit_world(width: int) -> World:
+    """Three rooms in a row (start, middle, goal) of ``width`` rows; a pit above the middle."""
+    rooms = np.zeros((12, width + 1, 1), dtype=np.int64)
+    rooms[0:4, :width, 0] = 1
+    rooms[4:8, :width, 0] = 2
+    rooms[8:12, :width, 0] = 3
+    rooms[4:8, width, 0] = 4
+    return World(
+        rooms,
+        [1],
+        start=(1, width, 1),
+        places={"goal": {"cells": [(12, width, 1)]}, "pit": {"rooms": [4]}},
+        name="pit",
+    )
+
+
+def test_a_slip_into_a_forbidden_room_is_planned_around() -> None:
+    # The middle room's options may slip into the pit: it is expanded into its cells,
+    # which keep away from the pit (walk the bottom row): as safe as P-MDP's policy.
+    world = pit_world(3)
+    text = "F goal & G !pit"
+    p = apmdp.plan(world, text, method="pmdp", slip=SLIP)
+    a = apmdp.plan(world, text, slip=SLIP)
+    assert p.success_probability == 1.0 and a.success_probability == 1.0
+    assert SEMI_MDP in a.stats.note and not a.stats.fallbacks
+    assert a.expected_steps == pytest.approx(p.expected_steps, rel=1e-6)
+    assert missing_actions(world, a, SLIP) == []
+
+
+def test_an_unavoidable_risk_is_reported() -> None:
+    # One row between two pits: every move may slip into one. No policy is safe; the
+    # result says so (probability below 1, no expected steps), never "safe".
+    rooms = np.zeros((12, 3, 1), dtype=np.int64)
+    rooms[:, 1, 0] = np.repeat([1, 2, 3], 4)
+    rooms[4:8, 0, 0] = 4
+    rooms[4:8, 2, 0] = 5
+    world = World(
+        rooms,
+        [1],
+        start=(1, 2, 1),
+        places={"goal": {"cells": [(12, 2, 1)]}, "pit": {"rooms": [4, 5]}},
+        name="gauntlet",
+    )
+    text = "F goal & G !pit"
+    p = apmdp.plan(world, text, method="pmdp", slip=SLIP)
+    a = apmdp.plan(world, text, slip=SLIP)
+    assert p.success_probability is not None and 0 < p.success_probability < 1
+    assert a.solved and a.success_probability is not None
+    assert a.success_probability < 1 and a.expected_steps is None
+    assert "probability" in a.stats.note
+    assert a.success_probability >= p.success_probability - 1e-9
+
+
+def test_options_are_kept_per_world_and_slip(e1: World) -> None:
+    ctx = context_of(e1)
+    first = apmdp.plan(e1, "F room_9", slip=0.15)
+    again = apmdp.plan(e1, "F room_5", slip=0.15)
+    n = int(e1.hierarchy.graph(1).degree.sum())
+    assert first.stats.sizes.get("options_built", 0) in (0, n)
+    assert again.stats.sizes["options_built"] == 0 and again.stats.sizes["options_reused"] > 0
+    assert ctx.world_options(0.15)[1] == 0
+
+
+def test_semi_mdp_matrix_is_an_mdp() -> None:
+    # the semi-MDP's rows are distributions: a tiny world solves without a model error
+    world = cell_rooms_world(3, 2)
+    res = apmdp.plan(world, "F goal", slip=0.3)
+    assert res.solved and res.success_probability == 1.0
+    assert isinstance(world.to_mdp(0.3), MDP)
