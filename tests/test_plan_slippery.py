@@ -271,11 +271,11 @@ def test_an_unavoidable_risk_is_reported() -> None:
     assert a.success_probability >= p.success_probability - 1e-9
 
 
-def test_options_are_kept_per_world_and_slip(e1: World) -> None:
-    ctx = context_of(e1)
-    first = apmdp.plan(e1, "F room_9", slip=0.15)
-    again = apmdp.plan(e1, "F room_5", slip=0.15)
-    n = int(e1.hierarchy.graph(1).degree.sum())
+def test_options_are_kept_per_world_and_slip(e2: World) -> None:
+    ctx = context_of(e2)
+    first = apmdp.plan(e2, "F cell_18_16_5", slip=0.15)
+    again = apmdp.plan(e2, "F cell_3_3_7", slip=0.15)
+    n = int(e2.hierarchy.graph(1).degree.sum())
     assert first.stats.sizes.get("options_built", 0) in (0, n)
     assert again.stats.sizes["options_built"] == 0 and again.stats.sizes["options_reused"] > 0
     assert ctx.world_options(0.15)[1] == 0

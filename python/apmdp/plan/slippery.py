@@ -65,6 +65,9 @@ PROB_TOL = 1e-12
 #: An edge numbers every cell once (``EdgeLayout.dense``) when the world has at most this
 #: many cells per successor entry it maps.
 DENSE_RATIO = 4
+#: The first edge's semi-MDP expands every room when the rooms a run from the start can
+#: reach hold at most this many cells (a region this small is solved exactly, at once).
+EXACT_CELLS = 1024
 #: Action ids of the worlds' moves.
 N_ACTIONS = 6
 
@@ -464,8 +467,9 @@ class EdgeLayout:
 
     State :data:`TARGET` is a goal cell reached, :data:`FAILURE` a cell in neither guard,
     then one state per pure stay room (``room_state``), then one per stay cell of an
-    expanded room (``expanded``, sorted, from state ``base`` on). ``dense``, when given, is
-    the state of every cell (a lookup instead of the guards' and rooms').
+    expanded room (``expanded``, sorted, from state ``base`` on); the cells of rooms left
+    out (not reached from the start) count as failures. ``dense``, when given, is the
+    state of every cell (a lookup instead of the guards' and rooms').
     """
 
     goal: Guard
@@ -498,10 +502,10 @@ class EdgeLayout:
         if fine.any():
             c = cells[fine]
             exp = self.expanded
-            pos = np.searchsorted(exp, c)
-            if not bool((exp[np.minimum(pos, exp.shape[0] - 1)] == c).all()):
-                raise AssertionError("a stay cell outside the semi-MDP's rooms (a bug in apmdp)")
-            out[fine] = self.base + pos
+            pos = np.minimum(np.searchsorted(exp, c), max(exp.shape[0] - 1, 0))
+            hit = exp[pos] == c if exp.shape[0] else np.zeros(c.shape[0], dtype=bool)
+            # a stay cell of a room left out of the semi-MDP (not reached) stays a failure
+            out[np.flatnonzero(fine)[hit]] = self.base + pos[hit]
         out[self.goal.at(cells)] = TARGET
         return out
 
@@ -519,6 +523,7 @@ class EdgeSolution:
             has none: outside the stay cells, except the look-ahead cells).
         csr: the world's slippery rows (for the look-ahead).
         choice: per pure stay room, the index of the option its state chose.
+        exact: no room is abstract (every state is a cell, a goal or the failure).
     """
 
     layout: EdgeLayout
@@ -527,6 +532,7 @@ class EdgeSolution:
     cell_policy: NDArray[np.int8]
     csr: tuple[NDArray[np.int64], NDArray[np.int32], NDArray[np.float64]]
     choice: dict[int, int]
+    exact: bool
 
     def lookahead(
         self, cells: NDArray[np.int64]
@@ -595,6 +601,7 @@ def solve_edge(
     corridor: NDArray[np.int64] | None = None,
     fixed: dict[int, int] | None = None,
     warm: EdgeSolution | None = None,
+    only_reached: bool = False,
 ) -> EdgeSolution:
     """The semi-MDP of the edge with ``goal`` and ``stay`` cells, solved over all its states.
 
@@ -615,6 +622,9 @@ def solve_edge(
             not the average over the room's entries.
         warm: an earlier solve of the same edge: its values of the same cells and rooms
             start the value iteration.
+        only_reached: keep only the rooms a run from ``start_room`` can reach before the
+            edge ends (the start of the task: its policy is needed nowhere else); the
+            cells of the other rooms count as failures.
 
     Returns:
         The :class:`EdgeSolution`.
@@ -631,6 +641,18 @@ def solve_edge(
     pure = s_all & ~g_some
     avoid_room = ~s_some & ~g_some
     expand = s_some & ~pure
+    if start_room is not None and only_reached:
+        # the rooms a run from the start room can enter before it ends: connected to it
+        # through rooms with a stay cell (the others are left out: no run reaches them)
+        seeds = np.zeros(nb, dtype=bool)
+        seeds[start_room] = True
+        reached = ctx.closure(1, seeds, s_some)
+        pure &= reached
+        expand &= reached
+        if int(sizes[reached].sum()) <= EXACT_CELLS:
+            # a small region: every room expanded (the semi-MDP is the cells' own MDP)
+            expand |= pure
+            pure[:] = False
     if start_room is not None and pure[start_room]:
         pure[start_room], expand[start_room] = False, True
     candidates = np.flatnonzero(pure)
@@ -769,7 +791,10 @@ def solve_edge(
         v0[~np.isfinite(v0)] = 0.0
         v0[:2] = 0.0
     t1 = time.perf_counter()
-    lex = lexicographic(MDP(state_ptr, row_ptr, col, prob, cost=cost), target, avoid, v0)
+    # unit costs given as none: the core then starts from the shortest-path lower bound
+    unit = n_pure == 0
+    model = MDP(state_ptr, row_ptr, col, prob, cost=None if unit else cost)
+    lex = lexicographic(model, target, avoid, None if unit else v0)
     t2 = time.perf_counter()
     _count(stats, lex.result, t2 - t1)
     values = lex.steps.copy()
@@ -789,7 +814,7 @@ def solve_edge(
         cell_policy[c_cells] = c_act
     if expanded.shape[0]:
         cell_policy[expanded] = np.where(free, policy[layout.base :], follows).astype(np.int8)
-    sol = EdgeSolution(layout, values, lex.probability, cell_policy, csr, choice)
+    sol = EdgeSolution(layout, values, lex.probability, cell_policy, csr, choice, n_pure == 0)
     if extra.shape[0]:
         act, _, _ = sol.lookahead(extra)
         cell_policy[extra] = act
@@ -968,7 +993,7 @@ def plan_slippery(
     boc = ctx.hierarchy.block_of_cell(1)
     succ = world.successor_table()
     reach = _reachable_states(delta, q_init)
-    memo: dict[tuple[int, int, int], EdgeSolution] = {}
+    memo: dict[tuple[int, int, int, bool], EdgeSolution] = {}
     entries: dict[int, NDArray[np.int64]] = {}
 
     def entry_cells(q: int) -> NDArray[np.int64]:
@@ -988,8 +1013,14 @@ def plan_slippery(
             entries[q] = got
         return got
 
-    def edge(q: int, q2: int, room: int) -> EdgeSolution:
-        key = (q, q2, room)
+    # From the start, the automaton stays in q_init only on stay cells connected to the
+    # start: its edge needs only the rooms reached so, unless the automaton can come back
+    # to q_init from another state (anywhere then).
+    back = any(bool((delta[p] == q_init).any()) for p in reach if p != q_init)
+
+    def edge(q: int, q2: int, room: int, first: bool = False) -> EdgeSolution:
+        only = first and not back
+        key = (q, q2, room, only)
         got = memo.get(key)
         if got is None:
             goal, stay = guards(q, q2)
@@ -1002,6 +1033,7 @@ def plan_slippery(
                 start_room=None if room < 0 else room,
                 extra=entry_cells(q),
                 stats=stats,
+                only_reached=only,
             )
         else:
             stats.memo_hits += 1
@@ -1010,7 +1042,7 @@ def plan_slippery(
     graph = ctx.hierarchy.graph(1)
 
     def refined(
-        q: int, q2: int, h: int, sol: EdgeSolution, route: list[int]
+        q: int, q2: int, h: int, sol: EdgeSolution, route: list[int], first: bool
     ) -> tuple[EdgeSolution, float, Walk] | None:
         """The edge solved again, refined around its nominal route.
 
@@ -1036,6 +1068,7 @@ def plan_slippery(
             corridor=rooms,
             fixed=fixed,
             warm=sol,
+            only_reached=first and not back,
         )
         value, _ = got.value_at(h)
         if not np.isfinite(value):
@@ -1051,11 +1084,16 @@ def plan_slippery(
         """
         h, total, sols, length = start, 0.0, [], 0
         for i, (q, q2) in enumerate(pairwise(path)):
-            sol = edge(q, q2, int(boc[h]))
+            sol = edge(q, q2, int(boc[h]), i == 0)
             value, _ = sol.value_at(h)
             walked = _walk(succ, sol.cell_policy, h, sol.layout.goal)
-            if np.isfinite(value) and refine and (refine_all or not walked.reached):
-                better = refined(q, q2, h, sol, walked.cells)
+            if (
+                np.isfinite(value)
+                and refine
+                and not sol.exact
+                and (refine_all or not walked.reached)
+            ):
+                better = refined(q, q2, h, sol, walked.cells, i == 0)
                 if better is not None:
                     sol, value, walked = better
             if not (np.isfinite(value) and walked.reached):
@@ -1102,7 +1140,10 @@ def plan_slippery(
         if q2 is not None:
             # an edge already solved from some hand-off serves (its policy is defined
             # everywhere); else it is solved with no room expanded for a start
-            kept = next((s for (a, b, _), s in memo.items() if (a, b) == (q, q2)), None)
+            kept = next(
+                (s for (a, b, _, only), s in memo.items() if (a, b) == (q, q2) and not only),
+                None,
+            )
             policy[q] = (kept if kept is not None else edge(q, q2, -1)).cell_policy
     for row in policy.values():
         row.setflags(write=False)
