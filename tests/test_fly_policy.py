@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import math
 from collections import Counter
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +18,7 @@ from apmdp.cli import main
 from apmdp.env.actions import action_id
 from apmdp.env.world import World
 from apmdp.errors import InvalidArgumentError
-from apmdp.plan.evaluate import evaluate_policy
+from apmdp.plan.evaluate import evaluate_policy, format_probability
 from apmdp.plan.result import PlanResult, PlanStats, PlanStatus
 from apmdp.sim import Flight, fly, fly_policy
 
@@ -31,6 +32,22 @@ TASKS = (
     "F (landmark_3 & F yellow_room)",
     "F blue_room & G !landmark_2",
 )
+
+
+def corridor() -> World:
+    """A corridor (y = 2) between two forbidden rooms (y = 1 and 3), the goal at its end.
+
+    Every move along the corridor slips into a forbidden room with probability ``slip``
+    (north and south are both forbidden; pressing against a wall is no way round, as in a
+    corridor beside one room only), and there is no other way: the best policy completes
+    ``F goal & G !pit`` with probability (1 - slip)^5, strictly between 0 and 1.
+    """
+    rooms = np.zeros((6, 3, 1), dtype=np.int64)
+    rooms[:, 0, 0] = 2
+    rooms[:, 1, 0] = 1
+    rooms[:, 2, 0] = 3
+    places = {"goal": {"cells": [(6, 2, 1)]}, "pit": {"rooms": [2, 3]}}
+    return World(rooms, [1], start=(1, 2, 1), places=places, name="corridor")
 
 
 def assert_follows(world: World, result: PlanResult, flight: Flight) -> None:
@@ -93,6 +110,26 @@ def test_policy_rows_may_be_numpy_arrays() -> None:
         flight = fly_policy(DRONE, result, slip=SLIP, seed=4)
         assert_follows(DRONE, result, flight)
         assert flight.outcome == "done" and flight.checked
+
+
+def test_monte_carlo_success_rate_matches_the_success_probability() -> None:
+    world = corridor()
+    result = apmdp.plan(world, "F goal & G !pit", slip=0.2)
+    assert result.solved and result.success_probability is not None
+    p = result.success_probability
+    assert 0.0 < p < 1.0 and result.expected_steps is None
+    n = 3000
+    rng = np.random.default_rng(2024)
+    flights = [fly_policy(world, result, slip=0.2, seed=rng) for _ in range(n)]
+    outcomes = Counter(f.outcome for f in flights)
+    assert set(outcomes) <= {"done", "violated"}, outcomes
+    for f in flights[:50]:
+        assert_follows(world, result, f)
+    for f in flights:
+        if f.outcome == "violated":
+            assert "pit" in world.label(f.cells[-1]) and f.steps[-1].move.slipped
+    freq = outcomes["done"] / n
+    assert abs(freq - p) <= Z * math.sqrt(p * (1 - p) / n), (freq, p)
 
 
 def naive_result(world: World, text: str, slip: float) -> PlanResult:
@@ -242,3 +279,29 @@ def test_cli_fly_follows_the_policy(capsys: pytest.CaptureFixture[str]) -> None:
     doc = json.loads(capsys.readouterr()[0])
     assert doc["mode"] == "plan" and doc["expected_steps"] == len(doc["steps"]) == 5
     assert doc["success_probability"] is None
+
+
+def test_cli_fly_reports_a_risky_policy_and_its_violation(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # the corridor's best policy is risky: the CLI says so, and a seed that loses the
+    # drone in the pit ends as violated with exit status 1
+    world = corridor()
+    path = tmp_path / "corridor.toml"
+    world.save(path)
+    result = apmdp.plan(world, "F goal & G !pit", slip=0.2)
+    p = result.success_probability
+    assert p is not None and 0 < p < 1
+    lost = next(
+        s for s in range(50) if fly(world, "F goal & G !pit", slip=0.2, seed=s).outcome != "done"
+    )
+    argv = ["fly", "--world", str(path), "--ltl", "F goal & G !pit", "--slip", "0.2"]
+    assert main([*argv, "--seed", str(lost)]) == 1
+    out, err = capsys.readouterr()
+    line = f"policy    RISKY: completes the task with probability {format_probability(p)} < 1"
+    assert f"{line} (exact); followed without re-planning\n" in out and "SLIPPED" in out
+    assert err.count("\n") == 1 and "flight violated" in err
+    assert main([*argv, "--seed", str(lost), "--json"]) == 1
+    doc = json.loads(capsys.readouterr()[0])
+    assert doc["outcome"] == "violated" and doc["success_probability"] == p
+    assert doc["expected_steps"] is None and doc["replans"] == 0
