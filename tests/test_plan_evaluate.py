@@ -1,28 +1,35 @@
-"""Exact evaluation of slippery plans' policies (apmdp.plan.evaluate): P-MDP's optimum,
-Storm's value of the same chain, Monte Carlo flights, and risky policies reported as such."""
+"""Exact evaluation of slippery plans' policies (apmdp.plan.evaluate, one call into the
+core): P-MDP's optimum, Storm's value of the same chain, the numpy reference chain (the
+oracle here), Monte Carlo flights, and risky policies reported as such."""
 
 from __future__ import annotations
 
 import io
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
 import apmdp
 from apmdp import cli_plan, errors, worlds
 from apmdp.env.world import World
+from apmdp.mdp import MDP
 from apmdp.plan.api import _evaluate_result
 from apmdp.plan.evaluate import (
-    PolicyChain,
+    Policy,
     PolicyValue,
+    evaluate_from_index,
     evaluate_policy,
     format_probability,
-    policy_chain,
+    policy_table,
 )
 from apmdp.plan.pmdp import task_product
 from apmdp.plan.result import PlanResult, PlanStats, PlanStatus
 from apmdp.plan.task import Task
+from apmdp.product import Product
+from test_interrupt import _default_sigint, assert_interruptible  # noqa: F401 (fixture)
 
 SLIP = 0.1
 E1_TASKS = ("F (room_5 & F room_9)", "!green_room U blue_room", "F landmark_3 & G !room_9")
@@ -70,6 +77,101 @@ def plan_policy(world: World, text: str) -> tuple[Task, dict[int, list[int]]]:
         row = policy.setdefault(q, [-1] * world.n_cells)
         row[world.index_of(cell)] = apmdp.env.actions.action_id(action)
     return res.task, policy
+
+
+# ------------------------------------------------------------- the numpy reference chain
+# The oracle of the core's evaluation (apmdp_core::evaluate_policy): the same chain built
+# another way, from the core's whole reachable product over the world cut down to the
+# policy's actions, each product state's chosen row selected with numpy, then solved by
+# apmdp.solve. Storm reads this chain too.
+
+
+@dataclass(frozen=True)
+class PolicyChain:
+    """The Markov chain of a policy on the product (one row per product state).
+
+    Attributes:
+        chain: the chain as an MDP with one action per state; terminal and failure states
+            have a self-loop.
+        product: the product it was built from (its states' cells and automaton states).
+        accepting: product states that completed the task.
+        failed: product states that failed: rejecting, or without an action of the policy.
+    """
+
+    chain: MDP
+    product: Product
+    accepting: np.ndarray
+    failed: np.ndarray
+
+
+def _select_rows(
+    row_ptr: np.ndarray, col: np.ndarray, prob: np.ndarray, rows: np.ndarray, loop_to: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """CSR rows ``rows`` of ``(row_ptr, col, prob)``, in order; -1: a self-loop row to
+    ``loop_to[i]``. Returns ``(row_ptr, col, prob)``."""
+    moving = rows >= 0
+    r = np.where(moving, rows, 0)
+    lo = row_ptr[r]
+    length = np.where(moving, row_ptr[r + 1] - lo, 1)
+    ptr = np.zeros(len(rows) + 1, dtype=np.int64)
+    np.cumsum(length, out=ptr[1:])
+    owner = np.repeat(np.arange(len(rows), dtype=np.int64), length)
+    offset = np.arange(int(ptr[-1]), dtype=np.int64) - ptr[owner]
+    mv = moving[owner]
+    src = np.where(mv, lo[owner] + offset, 0)
+    return ptr, np.where(mv, col[src], loop_to[owner]), np.where(mv, prob[src], 1.0)
+
+
+def _used_world(mdp: MDP, table: np.ndarray) -> tuple[MDP, np.ndarray]:
+    """The world MDP cut down to the actions the policy uses (a cell no automaton state
+    acts in keeps one self-loop), and ``rank[c, a]``: action ``a``'s new row index."""
+    state_ptr, row_ptr, col, prob = mdp.to_csr()
+    n_cells, n_actions = table.shape[1], int(state_ptr[1] - state_ptr[0])
+    used = np.zeros((n_cells, n_actions), dtype=bool)
+    qs, cs = np.nonzero(table >= 0)
+    used[cs, table[qs, cs]] = True
+    rank = np.cumsum(used, axis=1, dtype=np.int64) - 1
+    none = ~np.any(used, axis=1)
+    used[none, 0] = True
+    cells, acts = np.nonzero(used)
+    rows = np.where(none[cells], -1, state_ptr[cells] + acts)
+    ptr, c, p = _select_rows(row_ptr, col, prob, rows, cells)
+    world_ptr = np.zeros(n_cells + 1, dtype=np.int64)
+    np.cumsum(used.sum(axis=1), out=world_ptr[1:])
+    return MDP(world_ptr, ptr, c, p), rank
+
+
+def policy_chain(
+    world: World, task: Task, policy: Policy, start: int, *, slip: float
+) -> PolicyChain:
+    """The Markov chain of ``policy`` on the product of the slippery world and the task,
+    over the product's reachable states (product state 0 the start)."""
+    table = policy_table(policy, int(task.delta.shape[0]), world.n_cells).astype(np.int64)
+    used_world, rank = _used_world(world.to_mdp(slip), table)
+    product = task_product(used_world, task, start)
+    state_ptr, row_ptr, col, prob = product.mdp.to_csr()
+    n = product.n_states
+    cell = np.asarray(product.state, dtype=np.int64)
+    act = table[np.asarray(product.q, dtype=np.int64), cell]
+    terminal = product.accepting | product.rejecting
+    acts = ~terminal & (act >= 0)
+    row = np.where(acts, state_ptr[:-1] + rank[cell, np.maximum(act, 0)], -1)
+    chain_ptr, chain_col, chain_prob = _select_rows(row_ptr, col, prob, row, np.arange(n))
+    chain = MDP(np.arange(n + 1, dtype=np.int64), chain_ptr, chain_col, chain_prob)
+    failed = product.rejecting | (~terminal & ~acts)
+    return PolicyChain(chain, product, np.asarray(product.accepting), failed)
+
+
+def reference_value(pc: PolicyChain) -> PolicyValue:
+    """The chain's value solved by apmdp.solve (steps, then reach when not certain)."""
+    if not pc.accepting.any():
+        reached = pc.chain.forward_reachable(0, pc.accepting | pc.failed)
+        return PolicyValue(0.0, None, int(reached.sum()))
+    steps = apmdp.solve(pc.chain, objective="steps", target=pc.accepting, avoid=pc.failed, start=0)
+    if math.isfinite(float(steps.values[0])):
+        return PolicyValue(1.0, float(steps.values[0]), int(steps.n_considered))
+    reach = apmdp.solve(pc.chain, objective="reach", target=pc.accepting, avoid=pc.failed, start=0)
+    return PolicyValue(float(reach.values[0]), None, int(steps.n_considered))
 
 
 # ------------------------------------------------------------- (a) P-MDP's own optimum
@@ -173,7 +275,114 @@ def test_evaluation_matches_storm(e1: World, text: str) -> None:
     assert 0.0 < value.success_probability < 1.0 and abs(p - value.success_probability) <= 1e-6
 
 
-# ------------------------------------------------------------- (c) Monte Carlo flights
+# ------------------------------------------------------------- (c) the core's chain
+
+
+def with_holes(policy: Policy, n_cells: int, seed: int) -> dict[int, np.ndarray]:
+    """``policy`` with no action (-1) at a random tenth of the cells of each state."""
+    rng = np.random.default_rng(seed)
+    out = {}
+    for q, row in policy.items():
+        actions = np.array(row, dtype=np.int64)
+        actions[rng.random(n_cells) < 0.1] = -1
+        out[q] = actions
+    return out
+
+
+def random_policy(task: Task, n_cells: int, seed: int) -> dict[int, np.ndarray]:
+    """A random action at every cell of every non-terminal automaton state (-1 at some)."""
+    rng = np.random.default_rng(seed)
+    return {q: rng.integers(-1, 6, n_cells) for q in range(int(task.delta.shape[0]))}
+
+
+REFERENCE_CASES = (
+    [("e1", t, slip) for t in E1_TASKS for slip in (0.1, 0.3)]
+    + [("e1", E1_TASKS[0], 0.0)]
+    + [("e2", t, SLIP) for t in E2_TASKS]
+)
+
+
+@pytest.mark.parametrize(("name", "text", "slip"), REFERENCE_CASES)
+def test_the_core_evaluation_equals_the_numpy_reference_chain(
+    name: str, text: str, slip: float
+) -> None:
+    world = worlds.get(name)
+    # (a policy planned for slip 0.1 when the evaluation is without slip)
+    res = apmdp.plan(world, text, method="apmdp", slip=slip or SLIP)
+    assert res.solved and res.task is not None and res.policy is not None
+    task, naive = plan_policy(world, text)
+    n = world.n_cells
+    cases: list[tuple[str, Task, Policy]] = [
+        ("planned", res.task, res.policy),
+        ("deterministic plan", task, naive),
+        ("planned with holes", res.task, with_holes(res.policy, n, seed=1)),
+        ("random", task, random_policy(task, n, seed=2)),
+    ]
+    values = {}
+    for label, t, policy in cases:
+        got = evaluate_from_index(world, t, policy, world.start_index, slip)
+        want = reference_value(policy_chain(world, t, policy, world.start_index, slip=slip))
+        assert got.chain_states == want.chain_states, label
+        # Exactly 1.0 on both sides or on neither (the same graph analysis decides it).
+        assert (got.success_probability == 1.0) == (want.success_probability == 1.0), label
+        assert got.success_probability == pytest.approx(want.success_probability, abs=1e-9)
+        if want.expected_steps is None:
+            assert got.expected_steps is None, label
+        else:
+            assert got.expected_steps == pytest.approx(want.expected_steps, rel=1e-9), label
+        values[label] = got
+    assert values["planned"].success_probability == 1.0
+    naive_p = values["deterministic plan"].success_probability
+    if slip > 0.0:  # a slip off the deterministic plan leaves it without an action
+        assert 0.0 < naive_p < 1.0
+        assert values["planned with holes"].success_probability < 1.0
+    else:
+        # without slip the plan is followed to its end: one chain state per cell of it
+        det = values["deterministic plan"]
+        assert det.success_probability == 1.0 and det.expected_steps == det.chain_states - 1
+
+
+def test_policy_rows_may_be_lists_or_numpy_integer_arrays(e1: World) -> None:
+    res = apmdp.plan(e1, E1_TASKS[0], method="apmdp", slip=SLIP)
+    assert res.task is not None and res.policy is not None
+    rows: dict[int, NDArray[np.int64]] = {
+        q: np.asarray(row, dtype=np.int64) for q, row in res.policy.items()
+    }
+    want = evaluate_policy(e1, res.task, rows, e1.start, slip=SLIP)
+    assert want.success_probability == 1.0 and want.expected_steps == res.expected_steps
+    typed: Policy
+    for signed in ("int8", "int16", "int32", "int64"):
+        typed = {q: r.astype(signed) for q, r in rows.items()}
+        assert evaluate_policy(e1, res.task, typed, e1.start, slip=SLIP) == want
+    # unsigned rows have no -1: the same policy acting (action 0) wherever it had none
+    acting = {q: np.maximum(r, 0) for q, r in rows.items()}
+    everywhere = evaluate_policy(e1, res.task, acting, e1.start, slip=SLIP)
+    for unsigned in ("uint8", "uint64"):
+        typed = {q: r.astype(unsigned) for q, r in acting.items()}
+        assert evaluate_policy(e1, res.task, typed, e1.start, slip=SLIP) == everywhere
+    lists = {int(q): [int(a) for a in r] for q, r in rows.items()}
+    assert evaluate_policy(e1, res.task, lists, e1.start, slip=SLIP) == want
+    # a strided (non-contiguous) numpy row is read the same
+    strided = {q: np.repeat(r, 2)[::2] for q, r in rows.items()}
+    assert evaluate_policy(e1, res.task, strided, e1.start, slip=SLIP) == want
+
+
+def test_ctrl_c_ends_an_evaluation_at_any_poll(e2: World) -> None:
+    # A random policy on e2: a chain of ~2000 states whose reach solve runs long enough to
+    # poll often; SIGINT at polls spread over the call ends it right there (the binding's
+    # one helper, as every core call), and the evaluation runs the same afterwards.
+    task = apmdp.task(e2, E2_TASKS[3])
+    policy = random_policy(task, e2.n_cells, seed=2)
+
+    def call() -> PolicyValue:
+        return evaluate_from_index(e2, task, policy, e2.start_index, SLIP)
+
+    before = call()
+    assert assert_interruptible(call) >= 3
+    assert call() == before and 0.0 < before.success_probability < 1e-6
+
+
+# ------------------------------------------------------------- (d) Monte Carlo flights
 
 
 def fly(
@@ -238,7 +447,7 @@ def test_monte_carlo_flights_lie_in_the_confidence_interval(e1: World) -> None:
     assert abs(done.mean() - p) <= z * math.sqrt(p * (1 - p) / n)
 
 
-# ------------------------------------------------------------- (d) risky policies
+# ------------------------------------------------------------- (e) risky policies
 
 
 def test_a_risky_policy_is_reported_as_risky(e1: World) -> None:

@@ -235,5 +235,29 @@ def build_product(
     *,
     max_states: int | None = None,
 ) -> Product: ...
+
+@final
+class Evaluation:
+    @property
+    def success_probability(self) -> float: ...
+    @property
+    def expected_steps(self) -> float | None: ...
+    @property
+    def chain_states(self) -> int: ...
+    @property
+    def sweeps(self) -> int: ...
+    @property
+    def backups(self) -> int: ...
+
+def evaluate_policy(
+    world: Mdp,
+    letter_of_state: NDArray[np.int64],
+    delta: NDArray[np.int64],
+    q0: int,
+    accepting: NDArray[np.bool_],
+    rejecting: NDArray[np.bool_],
+    policy: NDArray[np.int8],
+    start: int,
+) -> Evaluation: ...
 def _set_poll_hook(hook: Callable[[int], object] | None) -> None:
     """Test hook: ``hook(n)`` runs at every poll of the core (n = 1, 2, ... per call)."""

@@ -20,6 +20,7 @@
 
 pub mod chain;
 pub mod error;
+pub mod evaluate;
 pub mod graph;
 pub mod mdp;
 pub mod plan;
@@ -29,6 +30,7 @@ pub mod vi;
 
 pub use chain::{solve_chain, ChainEnd, ChainSolution, Hop};
 pub use error::{ModelError, SolveError};
+pub use evaluate::{evaluate_policy, policy_chain, EvaluateError, Evaluation, PolicyChain};
 pub use graph::completable;
 pub use mdp::{Mdp, Transitions};
 pub use plan::{extract_plan, extract_plan_with_stop, Plan};

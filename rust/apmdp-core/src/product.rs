@@ -43,12 +43,16 @@ pub struct Product {
 
 /// Dense index up to this many (state, q) pairs (and at most 16 per allowed product
 /// state), a hash map beyond.
-const DENSE_LIMIT: usize = 1 << 26;
+pub(crate) const DENSE_LIMIT: usize = 1 << 26;
 
 /// Makes room for `extra` more entries in `v`, refusing (instead of aborting the process)
 /// when the memory cannot be had.
 #[inline(always)]
-fn reserve<T>(v: &mut Vec<T>, extra: usize, field: &'static str) -> Result<(), ModelError> {
+pub(crate) fn reserve<T>(
+    v: &mut Vec<T>,
+    extra: usize,
+    field: &'static str,
+) -> Result<(), ModelError> {
     if v.capacity() - v.len() >= extra {
         return Ok(());
     }
@@ -91,7 +95,7 @@ impl Index {
     }
 }
 
-fn validate(
+pub(crate) fn validate(
     world: &Mdp,
     letters: &[i64],
     aut: &Automaton<'_>,

@@ -6,6 +6,7 @@
 use pyo3::prelude::*;
 
 mod errors;
+mod evaluate;
 mod interrupt;
 mod mdp;
 mod product;
@@ -42,6 +43,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         apmdp_core::DEFAULT_MAX_PRODUCT_STATES,
     )?;
     m.add_function(wrap_pyfunction!(product::build_product, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate::evaluate_policy, m)?)?;
+    m.add_class::<evaluate::PyEvaluation>()?;
     m.add_function(wrap_pyfunction!(interrupt::set_poll_hook, m)?)?;
     Ok(())
 }

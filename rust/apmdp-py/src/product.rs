@@ -31,6 +31,34 @@ pub struct PyProduct {
     rejecting: Py<PyArray1<bool>>,
 }
 
+/// The slice of a contiguous array; `InvalidArgumentError` naming `name` otherwise.
+pub fn contiguous<'a, T: numpy::Element, D: numpy::ndarray::Dimension>(
+    py: Python<'_>,
+    a: &'a numpy::PyReadonlyArray<'_, T, D>,
+    name: &str,
+) -> PyResult<&'a [T]> {
+    a.as_slice()
+        .map_err(|_| argument_error(py, format!("{name} must be a contiguous array")))
+}
+
+/// The core's automaton over the arrays of the Python arguments (`delta` is
+/// `[n_q, n_letters]`).
+pub fn automaton<'a>(
+    py: Python<'_>,
+    delta: &'a PyReadonlyArray2<'_, i64>,
+    q0: usize,
+    accepting: &'a PyReadonlyArray1<'_, bool>,
+    rejecting: &'a PyReadonlyArray1<'_, bool>,
+) -> PyResult<Automaton<'a>> {
+    Ok(Automaton {
+        delta: contiguous(py, delta, "delta")?,
+        n_letters: delta.shape()[1],
+        q0,
+        accepting: contiguous(py, accepting, "accepting")?,
+        rejecting: contiguous(py, rejecting, "rejecting")?,
+    })
+}
+
 /// Builds the product; `apmdp.build_product` documents the arguments.
 #[pyfunction]
 #[pyo3(signature = (world, letter_of_state, delta, q0, accepting, rejecting, start, *, max_states=None))]
@@ -47,21 +75,8 @@ pub fn build_product(
     max_states: Option<usize>,
 ) -> PyResult<PyProduct> {
     let max_states = max_states.unwrap_or(apmdp_core::DEFAULT_MAX_PRODUCT_STATES);
-    let contiguous = |name: &str| argument_error(py, format!("{name} must be a contiguous array"));
-    let letters = letter_of_state
-        .as_slice()
-        .map_err(|_| contiguous("letter_of_state"))?;
-    let n_letters = delta.shape()[1];
-    let d = delta.as_slice().map_err(|_| contiguous("delta"))?;
-    let acc = accepting.as_slice().map_err(|_| contiguous("accepting"))?;
-    let rej = rejecting.as_slice().map_err(|_| contiguous("rejecting"))?;
-    let aut = Automaton {
-        delta: d,
-        n_letters,
-        q0,
-        accepting: acc,
-        rejecting: rej,
-    };
+    let letters = contiguous(py, &letter_of_state, "letter_of_state")?;
+    let aut = automaton(py, &delta, q0, &accepting, &rejecting)?;
     let w = &world.inner;
     let product: Product = detached(py, |stop| {
         apmdp_core::build_product(w, letters, &aut, start, max_states, stop)
