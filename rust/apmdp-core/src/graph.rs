@@ -305,33 +305,63 @@ pub(crate) fn prob1(
     let n = mdp.n_states();
     let pred = mdp.predecessors(poll)?;
     let mut u = copied(reach, poll)?;
-    let mut u_via = copied(reach_via, poll)?;
-    let n_rows = mdp.n_rows();
-    loop {
-        // Rows staying inside u, computed once per round by one sequential pass.
-        let mut good = filled(n_rows, false, poll)?;
-        for s in 0..n {
-            poll.tick(1)?;
-            if u[s] {
-                for r in mdp.rows(s) {
-                    let mut g = true;
-                    mdp.for_each_successor(r, |x, _| g &= u[x]);
-                    good[r] = g;
+    // Rows staying inside u, and per state how many it has; a row turns bad (for good) when
+    // a successor leaves u, found through the predecessor lists: O(entries) in all.
+    let mut good = filled(mdp.n_rows(), false, poll)?;
+    let mut n_good = filled(n, 0u32, poll)?;
+    let mut closed = true;
+    for s in 0..n {
+        poll.tick(1)?;
+        if u[s] {
+            for r in mdp.rows(s) {
+                let mut g = true;
+                mdp.for_each_successor(r, |x, _| g &= u[x]);
+                good[r] = g;
+                if g {
+                    n_good[s] += 1;
+                } else if !target[s] {
+                    closed = false;
                 }
             }
         }
-        let mut closed = true;
-        for s in 0..n {
+    }
+    if closed {
+        // No row leaves u: the backward search that found u is already an attractor.
+        return Ok(Some((u, copied(reach_via, poll)?)));
+    }
+    // States leaving u: first those without a row staying inside.
+    let mut leaving: Vec<u32> = Vec::new();
+    for s in 0..n {
+        poll.tick(1)?;
+        if u[s] && !target[s] && n_good[s] == 0 {
+            u[s] = false;
+            leaving.push(s as u32);
+        }
+    }
+    loop {
+        // A state whose last row staying inside turns bad leaves too.
+        let mut head = 0;
+        while head < leaving.len() {
             poll.tick(1)?;
-            if u[s] && !target[s] && !mdp.rows(s).all(|r| good[r]) {
-                closed = false;
-                break;
+            let x = leaving[head] as usize;
+            head += 1;
+            for &r in &pred.rows[pred.ptr[x]..pred.ptr[x + 1]] {
+                if !good[r as usize] {
+                    continue;
+                }
+                good[r as usize] = false;
+                let s = mdp.row_state(pred, r as usize);
+                if u[s] && !target[s] {
+                    n_good[s] -= 1;
+                    if n_good[s] == 0 {
+                        u[s] = false;
+                        leaving.push(s as u32);
+                    }
+                }
             }
         }
-        if closed {
-            // No row leaves u: the backward search that found u is already an attractor.
-            return Ok(Some((u, u_via)));
-        }
+        leaving.clear();
+        // The states of u reaching the target through rows staying in u.
         let mut r_set = copied(target, poll)?;
         let mut via = filled(n, u32::MAX, poll)?;
         let mut queue: Vec<u32> = Vec::new();
@@ -362,8 +392,14 @@ pub(crate) fn prob1(
         if queue.len() == u_size {
             return Ok(Some((r_set, via)));
         }
-        u = r_set;
-        u_via = via;
+        // The others leave u.
+        for s in 0..n {
+            poll.tick(1)?;
+            if u[s] && !r_set[s] {
+                u[s] = false;
+                leaving.push(s as u32);
+            }
+        }
     }
 }
 

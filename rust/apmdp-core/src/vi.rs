@@ -401,8 +401,9 @@ impl Ix for u32 {
     }
 }
 
-/// Rows with their self-loops folded in ([`Folded`]): for [`MinCostB`] only (its backup
-/// scales the row cost by [`Tr::cost_scale`]). `rp`, `col` and `pat` are the model's
+/// Rows with their self-loops folded in ([`Folded`]): for [`MinCostB`] (its backup scales
+/// the row cost by [`Tr::cost_scale`]) and [`MaxProbB`] (the folded expectation is the
+/// row's fixed point), never for discounted backups. `rp`, `col` and `pat` are the model's
 /// (`sp` its state pointers) or a renumbered copy's; the patterns are the model's.
 struct FoldTr<'a, P: Ix> {
     sp: &'a [P],
@@ -1686,6 +1687,14 @@ impl<T: Tr> Tr for KeptTr<'_, T> {
     fn expect(&self, k: usize, f: impl Fn(usize) -> f64) -> f64 {
         self.inner.expect(self.row[k] as usize, f)
     }
+    #[inline(always)]
+    fn cost_scale(&self, k: usize) -> f64 {
+        self.inner.cost_scale(self.row[k] as usize)
+    }
+    #[inline(always)]
+    fn unfold(&self, k: usize, q: f64, vs: f64) -> f64 {
+        self.inner.unfold(self.row[k] as usize, q, vs)
+    }
 }
 
 /// The lexicographic part of a min-cost solve ([`Options::lexicographic`]): the states
@@ -1704,8 +1713,9 @@ impl<T: Tr> Tr for KeptTr<'_, T> {
 ///    `P(s) - slack * (expected steps)`.
 /// 3. Minimum expected cost until the run ends (target, avoid, a state of probability 0,
 ///    or the probability-1 states, which then add their own `values`) over the kept rows:
-///    value iteration from 0 in the backward order of step 2. Its greedy row is the
-///    policy of the middle states.
+///    value iteration from below (the hop distance of step 2's search without row costs,
+///    else 0) in that search's order, self-loops folded in for Gauss-Seidel. Its greedy
+///    row is the policy of the middle states.
 ///
 /// The probability-1 states keep the min-cost policy (rows inside `p1`: the graph-exact
 /// way to keep probability 1). A middle state the search of step 2 misses (none, by the
@@ -1762,6 +1772,13 @@ fn lexicographic(
         ctl,
         poll,
     )?;
+    // Exactly 1 only where the graph analysis proves it (rounding can reach 1.0).
+    let below_one = f64::from_bits(1.0f64.to_bits() - 1);
+    for (i, &s) in order_a.iter().enumerate() {
+        poll.at(i)?;
+        let p = &mut prob[s as usize];
+        *p = p.min(below_one);
+    }
     // 2. The rows keeping the probability, and where runs end next to them.
     let slack = value_slack(opts.tol);
     let alive = collect(n, poll, |s| middle[s] && prob[s] > 0.0)?;
@@ -1802,9 +1819,15 @@ fn lexicographic(
         Some(c) => Some(collect(row.len(), poll, |k| c[row[k] as usize])?),
         None => None,
     };
+    // From below: the hop distance to where the run ends (without costs), else 0.
+    let unit = mdp.cost().is_none();
     let mut steps = collect(n, poll, |s| {
         if covered[s] {
-            0.0
+            if unit {
+                found.dist[s] as f64
+            } else {
+                0.0
+            }
         } else if alive[s] {
             f64::INFINITY
         } else if g.p1[s] && !g.terminal[s] {
@@ -1825,38 +1848,47 @@ fn lexicographic(
     let b = MinCostB {
         cost: cost.as_deref(),
     };
-    let run_b = match mdp.transitions() {
-        Transitions::Deterministic { n_actions, succ } => {
-            let inner = DetTr {
-                k: *n_actions,
-                succ,
-            };
+    let folded = match opts.method {
+        Method::GaussSeidel => mdp.folded(poll)?,
+        Method::Jacobi => None,
+    };
+    macro_rules! kept {
+        ($inner:expr) => {{
+            let inner = $inner;
             let tr = KeptTr {
                 ptr: &ptr,
                 row: &row,
                 inner: &inner,
             };
             iterate(&tr, &b, &order_b, &mut steps, ctl)?
-        }
-        Transitions::Sparse {
-            state_ptr,
-            row_ptr,
-            col,
-            prob,
-        } => {
-            let inner = SpTr {
-                sp: state_ptr,
-                rp: row_ptr,
+        }};
+    }
+    let run_b = match (folded, mdp.transitions()) {
+        (Some(f), Transitions::Sparse { state_ptr, .. }) => kept!(FoldTr {
+            sp: state_ptr,
+            rp: &f.rp,
+            col: &f.col,
+            pat: &f.pat,
+            f,
+        }),
+        (_, Transitions::Deterministic { n_actions, succ }) => kept!(DetTr {
+            k: *n_actions,
+            succ,
+        }),
+        (
+            None,
+            Transitions::Sparse {
+                state_ptr,
+                row_ptr,
                 col,
                 prob,
-            };
-            let tr = KeptTr {
-                ptr: &ptr,
-                row: &row,
-                inner: &inner,
-            };
-            iterate(&tr, &b, &order_b, &mut steps, ctl)?
-        }
+            },
+        ) => kept!(SpTr {
+            sp: state_ptr,
+            rp: row_ptr,
+            col,
+            prob,
+        }),
     };
     for (i, &s) in order_b.iter().enumerate() {
         poll.at(i)?;
@@ -1916,9 +1948,31 @@ fn phase_order(
     }
 }
 
+/// Gauss-Seidel sweeps of folded rows: min-cost with its own kernel, max-prob with the
+/// folded expectations (a row's fixed point with its self-loop solved for, as for min-cost:
+/// the same Bellman solution; a row that only loops counts 0).
+fn folded_run<P: Ix>(
+    tr: &FoldTr<'_, P>,
+    objective: Objective<'_>,
+    cost: Option<&[f64]>,
+    order: &[u32],
+    values: &mut [f64],
+    ctl: &Control<'_, '_>,
+) -> Result<Run, Interrupted> {
+    match objective {
+        Objective::MinCost => {
+            let gs = |o: &[u32], v: &mut [f64]| tr.sweep_min_cost(cost, o, v);
+            iterate_with(tr, &MinCostB { cost }, order, values, ctl, gs)
+        }
+        Objective::MaxProb => iterate(tr, &MaxProbB, order, values, ctl),
+        _ => unreachable!("only min-cost and max-prob sweep folded rows"),
+    }
+}
+
 /// Sweeps `order` (the updated states) of `mdp` for `objective` from `values` until `ctl`
 /// stops them: on a copy renumbered in sweep order when Gauss-Seidel visits enough states
-/// out of index order, with the self-loops folded in for min-cost Gauss-Seidel.
+/// out of index order, with the self-loops folded in for min-cost and max-prob
+/// Gauss-Seidel.
 fn run_sweeps(
     mdp: &Mdp,
     objective: Objective<'_>,
@@ -1960,9 +2014,10 @@ fn run_sweeps(
             }
         }};
     }
-    // Min-cost Gauss-Seidel on a sparse model sweeps its rows with the self-loops folded in.
+    // Min-cost and max-prob Gauss-Seidel on a sparse model sweep its rows with the
+    // self-loops folded in.
     let folded = match (objective, opts.method) {
-        (Objective::MinCost, Method::GaussSeidel) => mdp.folded(poll)?,
+        (Objective::MinCost | Objective::MaxProb, Method::GaussSeidel) => mdp.folded(poll)?,
         _ => None,
     };
     let sorted = order.windows(2).all(|w| w[0] < w[1]);
@@ -1998,8 +2053,7 @@ fn run_sweeps(
                         pat,
                         f,
                     };
-                    let gs = |o: &[u32], v: &mut [f64]| tr.sweep_min_cost(cost, o, v);
-                    iterate_with(&tr, &MinCostB { cost }, &ident, &mut local.values, ctl, gs)
+                    folded_run(&tr, objective, cost, &ident, &mut local.values, ctl)
                 }
                 LocalTrans::Det { k, succ } => {
                     dispatch!(
@@ -2055,9 +2109,7 @@ fn run_sweeps(
             pat: &f.pat,
             f,
         };
-        let cost = mdp.cost();
-        let gs = |o: &[u32], v: &mut [f64]| tr.sweep_min_cost(cost, o, v);
-        iterate_with(&tr, &MinCostB { cost }, order, values, ctl, gs)?
+        folded_run(&tr, objective, mdp.cost(), order, values, ctl)?
     } else {
         match mdp.transitions() {
             Transitions::Deterministic { n_actions, succ } => dispatch!(

@@ -5,6 +5,7 @@
 //! an avoid state or a state from which the target is unreachable).
 #![allow(clippy::needless_range_loop)]
 
+use apmdp_core::graph::{backward_reachable, prob1e};
 use apmdp_core::{solve, Mdp, Method, Objective, Options, Problem, Status};
 use proptest::prelude::*;
 
@@ -280,6 +281,48 @@ proptest! {
             let last = *plan.states.last().unwrap();
             prop_assert_eq!(plan.reached && target[last], pmax[s0] > 0.0, "start {}", s0);
             prop_assert!((sol.probability.unwrap()[s0] - pmax[s0]).abs() <= 1e-9);
+        }
+    }
+
+    #[test]
+    fn prob1_is_the_nested_fixed_point((sp, rp, col, prob, target, avoid) in random_case()) {
+        let mdp = Mdp::from_csr(&sp, &rp, &col, &prob, None).unwrap();
+        let n = mdp.n_states();
+        let allowed: Vec<bool> = (0..n).map(|s| !target[s] && !avoid[s]).collect();
+        let b = backward_reachable(&mdp, &target, &allowed, &|| false).unwrap();
+        let (p1, strat) = prob1e(&mdp, &target, &b.seen, &b.via, &|| false).unwrap();
+        // The textbook iteration: u = reach; repeat u = attractor of the target in u
+        // through rows whose successors all lie in u, until it no longer shrinks.
+        let mut u = b.seen.clone();
+        loop {
+            let stays = |r: usize, u: &[bool]| {
+                let mut ok = true;
+                mdp.for_each_successor(r, |t, _| ok &= u[t]);
+                ok
+            };
+            let mut a = target.clone();
+            loop {
+                let grow: Vec<usize> = (0..n)
+                    .filter(|&s| u[s] && !a[s] && mdp.rows(s).any(|r| {
+                        let mut hit = false;
+                        mdp.for_each_successor(r, |t, _| hit |= a[t]);
+                        hit && stays(r, &u)
+                    }))
+                    .collect();
+                if grow.is_empty() { break; }
+                for s in grow { a[s] = true; }
+            }
+            if a == u { break; }
+            u = a;
+        }
+        prop_assert_eq!(&p1, &u);
+        // The strategy's rows stay in the set.
+        for s in 0..n {
+            if p1[s] && !target[s] {
+                let r = strat[s] as usize;
+                prop_assert!(mdp.rows(s).contains(&r));
+                mdp.for_each_successor(r, |t, _| assert!(p1[t]));
+            }
         }
     }
 
