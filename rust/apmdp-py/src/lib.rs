@@ -9,6 +9,7 @@ mod errors;
 mod evaluate;
 mod interrupt;
 mod mdp;
+mod option_model;
 mod product;
 mod solve;
 
@@ -26,6 +27,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<solve::PyReach>()?;
     m.add_class::<solve::PyChain>()?;
     m.add_class::<product::PyProduct>()?;
+    m.add_function(wrap_pyfunction!(option_model::option_models, m)?)?;
+    m.add_class::<option_model::PyOptionModel>()?;
     let names = |kinds: &[apmdp_core::ObjectiveKind]| -> Vec<&'static str> {
         kinds.iter().map(|k| k.name()).collect()
     };
