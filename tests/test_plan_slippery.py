@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
 import apmdp
-from apmdp import worlds
+from apmdp import _core, worlds
 from apmdp.bench.tasks import generate_tasks
 from apmdp.env.world import World
 from apmdp.mdp import MDP
@@ -15,7 +16,7 @@ from apmdp.plan.apmdp import edge_guards_of
 from apmdp.plan.context import context_of
 from apmdp.plan.evaluate import evaluate_from_index
 from apmdp.plan.result import PlanResult, PlanStats
-from apmdp.plan.slippery import build_world_options, option_models_numpy, plan_slippery
+from apmdp.plan.slippery import build_world_options, plan_slippery
 from apmdp.plan.task import Task
 
 SLIP = 0.1
@@ -35,6 +36,193 @@ def e2() -> World:
 @pytest.fixture(scope="module")
 def drone() -> World:
     return worlds.get("drone")
+
+
+# ---------------------------------------------------------------------- the oracle
+# The option models of contract 2 built in numpy (the local model, the core's lexicographic
+# solve, a dense linear solve of the absorbing chain for the exits): what the core's
+# option_models is checked against.
+
+
+class OptionModel:
+    """One option's model: the fields of the core's ``option_models``, computed in numpy.
+
+    Attributes:
+        cells: int64[m], the block's states (sorted).
+        action: int32[m], row index within the state, -1 where Pmax(exit into
+            ``toward``) = 0 (or, without the lexicographic objective, where it is below 1).
+        steps: f64[m], expected steps until the option ends (+inf where ``action`` is -1).
+        p_target: f64[m], the maximal probability of leaving into ``toward``.
+        entry: int64[e], cells of the block that a row of a state outside it reaches.
+        exit_cells: int64[r], states outside the block where the option ends.
+        exit_probs: f64[r], their probabilities from the uniform distribution over
+            ``entry`` (over ``cells`` when ``entry`` is empty).
+        mean_steps: expected steps from that same distribution.
+        p_stuck: the probability, from that distribution, of reaching a state without
+            action.
+    """
+
+    __slots__ = (
+        "action",
+        "cells",
+        "entry",
+        "exit_cells",
+        "exit_probs",
+        "mean_steps",
+        "p_stuck",
+        "p_target",
+        "steps",
+    )
+
+    def __init__(
+        self,
+        cells: NDArray[np.int64],
+        action: NDArray[np.int32],
+        steps: NDArray[np.float64],
+        p_target: NDArray[np.float64],
+        entry: NDArray[np.int64],
+        exit_cells: NDArray[np.int64],
+        exit_probs: NDArray[np.float64],
+        mean_steps: float,
+        p_stuck: float,
+    ) -> None:
+        self.cells = cells
+        self.action = action
+        self.steps = steps
+        self.p_target = p_target
+        self.entry = entry
+        self.exit_cells = exit_cells
+        self.exit_probs = exit_probs
+        self.mean_steps = mean_steps
+        self.p_stuck = p_stuck
+
+
+def _rows_of(
+    state_ptr: NDArray[np.int64], row_ptr: NDArray[np.int64], states: NDArray[np.int64]
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """The rows of ``states`` and their entries: ``(row owner, entry index, row ptr)``.
+
+    ``owner[i]`` is the index (into the states' concatenated rows) of entry ``i``'s row,
+    ``entry[i]`` its index into the CSR's ``col``/``prob``, ``ptr`` the rows' entry ranges
+    (relative); rows of state ``states[j]`` are consecutive, in the state's order.
+    """
+    r0, r1 = state_ptr[states], state_ptr[states + 1]
+    n_rows = r1 - r0
+    rows = np.repeat(r0 - np.cumsum(n_rows) + n_rows, n_rows) + np.arange(int(n_rows.sum()))
+    lo, hi = row_ptr[rows], row_ptr[rows + 1]
+    length = hi - lo
+    ptr = np.zeros(rows.shape[0] + 1, dtype=np.int64)
+    np.cumsum(length, out=ptr[1:])
+    owner = np.repeat(np.arange(rows.shape[0], dtype=np.int64), length)
+    entry = lo[owner] + np.arange(int(ptr[-1]), dtype=np.int64) - ptr[owner]
+    return owner, entry, ptr
+
+
+def option_models_numpy(
+    mdp: MDP, block_of: NDArray[np.integer], options: NDArray[np.int64]
+) -> list[OptionModel]:
+    """The option models of ``options`` (rows ``(block, toward)``), in numpy.
+
+    The option's local model is the block's states and its rim (the states outside it
+    reached in one row) as terminals; its target is the rim states in block ``toward``,
+    its avoid the other rim states. It is solved with the ``steps`` objective over all its
+    states; the exit distribution and the mean steps from the uniform distribution over
+    the entry states are the absorbing chain's (a dense linear solve: small blocks only).
+    """
+    state_ptr, row_ptr, col, prob = mdp.to_csr()
+    block_of = np.asarray(block_of)
+    out: list[OptionModel] = []
+    by_block: dict[int, tuple[NDArray[np.int64], ...]] = {}
+    for b, t in np.asarray(options, dtype=np.int64).tolist():
+        local = by_block.get(b)
+        if local is None:
+            local = by_block[b] = _local_block(state_ptr, row_ptr, col, prob, block_of, b)
+        out.append(_option_of(local, block_of, t))
+    return out
+
+
+def _local_block(
+    state_ptr: NDArray[np.int64],
+    row_ptr: NDArray[np.int64],
+    col: NDArray[np.int64],
+    prob: NDArray[np.float64],
+    block_of: NDArray[np.integer],
+    block: int,
+) -> tuple[NDArray[np.int64], ...]:
+    """A block's local model: ``(cells, rim, local state_ptr, row_ptr, col, prob, entry)``."""
+    cells = np.flatnonzero(block_of == block).astype(np.int64)
+    _, entry, ptr = _rows_of(state_ptr, row_ptr, cells)
+    succ = col[entry]
+    m = cells.shape[0]
+    pos = np.searchsorted(cells, succ)
+    inside = cells[np.minimum(pos, m - 1)] == succ
+    rim = np.unique(succ[~inside]).astype(np.int64)
+    local = np.where(inside, pos, m + np.searchsorted(rim, succ))
+    n_rows = state_ptr[cells + 1] - state_ptr[cells]
+    k = m + rim.shape[0]
+    # the rim states: one self-loop row each
+    loops = np.arange(1, rim.shape[0] + 1)
+    sp = np.concatenate([[0], np.cumsum(n_rows), int(n_rows.sum()) + loops])
+    rp = np.concatenate([ptr, ptr[-1] + np.arange(1, rim.shape[0] + 1)])
+    lc = np.concatenate([local, np.arange(m, k)])
+    lp = np.concatenate([prob[entry], np.ones(rim.shape[0])])
+    # entry: cells of the block that a row of a rim state reaches
+    _, r_entry, _ = _rows_of(state_ptr, row_ptr, rim)
+    r_succ = col[r_entry]
+    r_pos = np.searchsorted(cells, r_succ)
+    r_in = cells[np.minimum(r_pos, m - 1)] == r_succ
+    ent = np.unique(r_pos[r_in]).astype(np.int64)
+    return cells, rim, sp.astype(np.int64), rp.astype(np.int64), lc.astype(np.int64), lp, ent
+
+
+def _option_of(
+    local: tuple[NDArray[np.int64], ...], block_of: NDArray[np.integer], toward: int
+) -> OptionModel:
+    cells, rim, sp, rp, lc, lp, ent = local
+    m, r = cells.shape[0], rim.shape[0]
+    k = m + r
+    target = np.zeros(k, dtype=bool)
+    target[m:] = block_of[rim] == toward
+    avoid = np.zeros(k, dtype=bool)
+    avoid[m:] = ~target[m:]
+    lex = apmdp.solve(MDP(sp, rp, lc, lp), objective="steps", target=target, avoid=avoid)
+    assert lex.probability is not None and lex.steps_to_end is not None
+    action = np.asarray(lex.policy[:m], dtype=np.int32)
+    values = np.asarray(lex.steps_to_end[:m], dtype=np.float64)
+    p_target = np.asarray(lex.probability[:m], dtype=np.float64)
+    # The absorbing chain of the option's policy over the acting states.
+    acts = action >= 0
+    rows = sp[:m] + np.maximum(action, 0)
+    q = np.zeros((m, k))
+    for i in np.flatnonzero(acts).tolist():
+        lo, hi = int(rp[rows[i]]), int(rp[rows[i] + 1])
+        np.add.at(q[i], lc[lo:hi], lp[lo:hi])
+    start = np.zeros(m)
+    src = ent if ent.shape[0] else np.arange(m)
+    start[src] = 1.0 / src.shape[0]
+    # visits x: x = start + x Q  over acting states; mass on a non-acting state is stuck
+    a_idx = np.flatnonzero(acts)
+    qa = q[np.ix_(a_idx, a_idx)]
+    visits = np.zeros(m)
+    if a_idx.shape[0]:
+        visits[a_idx] = np.linalg.solve((np.eye(a_idx.shape[0]) - qa).T, start[a_idx])
+    flow = visits @ q  # mass arriving at every local state in one step from an acting state
+    stuck_in = start.copy()
+    stuck_in[a_idx] = 0.0
+    stuck_in[~acts] += flow[:m][~acts]
+    exit_mass = flow[m:]
+    keep = exit_mass > 0
+    return OptionModel(
+        cells,
+        action,
+        np.where(acts, values, np.inf),
+        p_target,
+        cells[ent],
+        rim[keep],
+        exit_mass[keep],
+        float(visits.sum()),
+        float(stuck_in.sum()),
+    )
 
 
 def missing_actions(world: World, res: PlanResult, slip: float) -> list[tuple[int, int]]:
@@ -160,7 +348,7 @@ def test_semi_mdp_steps_estimate_the_policys_on_e2(e2: World) -> None:
 
 
 def test_option_models_agree_with_their_policies(e2: World) -> None:
-    """Each option's model (numpy) against the absorbing chain of its own policy."""
+    """The oracle's option models against value iteration of their own policy's chain."""
     mdp = e2.to_mdp(SLIP)
     boc = np.asarray(e2.hierarchy.block_of_cell(1))
     g = e2.hierarchy.graph(1)
@@ -200,6 +388,40 @@ def test_option_models_agree_with_their_policies(e2: World) -> None:
         assert om.mean_steps == pytest.approx(steps[entry].mean(), rel=1e-8)
         into = boc[om.exit_cells] == toward
         assert om.exit_probs[into].sum() == pytest.approx(p_in[entry].mean(), abs=1e-9)
+
+
+def all_options(world: World) -> np.ndarray:
+    """Every (room, neighbouring room) pair, in the room graph's table order."""
+    g = world.hierarchy.graph(1)
+    deg = np.asarray(g.degree, dtype=np.int64)
+    room = np.repeat(np.arange(g.n_blocks), deg)
+    local = np.arange(room.shape[0]) - np.repeat(np.cumsum(deg) - deg, deg)
+    return np.stack([room, np.asarray(g.table, dtype=np.int64)[room, local]], axis=1)
+
+
+@pytest.mark.parametrize("name", ["e1", "e2", "drone"])
+def test_core_option_models_equal_the_oracle(name: str) -> None:
+    world = worlds.get(name)
+    mdp = world.to_mdp(SLIP)
+    boc = np.asarray(world.hierarchy.block_of_cell(1))
+    options = all_options(world)
+    core = _core.option_models(mdp._core, boc.astype(np.int32), options)
+    for (room, toward), got, want in zip(
+        options.tolist(), core, option_models_numpy(mdp, boc, options), strict=True
+    ):
+        where = f"option ({room}, {toward})"
+        assert np.array_equal(got.cells, want.cells), where
+        assert np.array_equal(got.entry, want.entry), where
+        assert np.allclose(got.p_target, want.p_target, atol=1e-9), where
+        assert np.allclose(got.steps, want.steps, rtol=1e-6), where
+        assert got.mean_steps == pytest.approx(want.mean_steps, rel=1e-6), where
+        assert got.p_stuck == pytest.approx(want.p_stuck, abs=1e-9), where
+        assert got.p_unfinished <= 1e-9, where
+        mass = dict(zip(want.exit_cells.tolist(), want.exit_probs.tolist(), strict=True))
+        core_mass = dict(zip(got.exit_cells.tolist(), got.exit_probs.tolist(), strict=True))
+        assert set(core_mass) <= set(mass), where
+        for cell, p in mass.items():
+            assert core_mass.get(cell, 0.0) == pytest.approx(p, abs=1e-9), where
 
 
 def test_world_options_hold_every_rooms_options(e1: World) -> None:

@@ -6,8 +6,9 @@ for a room and a neighbouring block, the room's local slippery model (its cells,
 cells one move outside as terminals) is solved for a policy that leaves into that block
 (maximal probability first, then fewest expected steps), and its *model* is kept: the
 expected steps and the distribution of the cell where it leaves, from the uniform
-distribution over the room's entry cells. Option models are functions of the world and
-the slip only: the planning context keeps them (:meth:`PlanningContext.world_options`).
+distribution over the room's entry cells (the core's ``option_models``, one call for every
+room and neighbour). Option models are functions of the world and the slip only: the
+planning context keeps them (:meth:`PlanningContext.world_options`).
 
 An automaton edge ``q -> q2`` (goal cells G, stay cells S) is then a hybrid semi-MDP
 (:func:`solve_edge`):
@@ -15,10 +16,16 @@ An automaton edge ``q -> q2`` (goal cells G, stay cells S) is then a hybrid semi
 - a room all of whose cells are in S ("pure stay room") is one abstract state whose
   actions are its options (cost: the option's mean steps, outcome: its exit distribution);
 - G cells are the target and cells in neither S nor G the failure (absorbing);
-- every other room ("mixed": a landmark's room, a single goal cell's room), and the
-  start's room, is expanded into its S cells, each with the world's six slippery rows.
+- every other room ("mixed": a landmark's room, a single goal cell's room), a pure room
+  one of whose options may end on a failure cell, and the start's room, is expanded into
+  its S cells, each with the world's six slippery rows.
 
-It is solved over all its states, so its policy is defined everywhere: in a pure stay
+It is solved over all its states (for the task's first edge: over the rooms a run from the
+start can reach), so its policy is defined wherever the robot can be. It is then solved
+again around its nominal route: the route's rooms expanded, their pure neighbours
+following their chosen option cell by cell (else the expanded cells exploit the rooms'
+averaged values: the route slips into a room "cheap on average" whose option leads back).
+In a pure stay
 room the chosen option's action at every cell, in an expanded room the semi-MDP's own
 action, and at a cell the automaton can enter ``q`` on without it being a stay cell (the
 start, a goal cell read twice) the action of a one-step look-ahead on the semi-MDP's
@@ -39,6 +46,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from apmdp import _core
 from apmdp.env.world import World
 from apmdp.mdp import MDP
 from apmdp.plan.decompose import simple_paths
@@ -68,85 +76,13 @@ DENSE_RATIO = 4
 #: The first edge's semi-MDP expands every room when the rooms a run from the start can
 #: reach hold at most this many cells (a region this small is solved exactly, at once).
 EXACT_CELLS = 1024
+#: Value iteration tolerance of the semi-MDPs (expected steps; absolute).
+SOLVE_TOL = 1e-5
 #: Action ids of the worlds' moves.
 N_ACTIONS = 6
 
 
 # ---------------------------------------------------------------------- option models
-
-
-class OptionModel:
-    """One option's model (the fields of the core's ``option_models``, computed in numpy).
-
-    Attributes:
-        cells: int64[m], the block's states (sorted).
-        action: int32[m], row index within the state, -1 where Pmax(exit into
-            ``toward``) = 0 (or, without the lexicographic objective, where it is below 1).
-        steps: f64[m], expected steps until the option ends (+inf where ``action`` is -1).
-        p_target: f64[m], the maximal probability of leaving into ``toward``.
-        entry: int64[e], cells of the block that a row of a state outside it reaches.
-        exit_cells: int64[r], states outside the block where the option ends.
-        exit_probs: f64[r], their probabilities from the uniform distribution over
-            ``entry`` (over ``cells`` when ``entry`` is empty).
-        mean_steps: expected steps from that same distribution.
-        p_stuck: the probability, from that distribution, of reaching a state without
-            action.
-    """
-
-    __slots__ = (
-        "action",
-        "cells",
-        "entry",
-        "exit_cells",
-        "exit_probs",
-        "mean_steps",
-        "p_stuck",
-        "p_target",
-        "steps",
-    )
-
-    def __init__(
-        self,
-        cells: NDArray[np.int64],
-        action: NDArray[np.int32],
-        steps: NDArray[np.float64],
-        p_target: NDArray[np.float64],
-        entry: NDArray[np.int64],
-        exit_cells: NDArray[np.int64],
-        exit_probs: NDArray[np.float64],
-        mean_steps: float,
-        p_stuck: float,
-    ) -> None:
-        self.cells = cells
-        self.action = action
-        self.steps = steps
-        self.p_target = p_target
-        self.entry = entry
-        self.exit_cells = exit_cells
-        self.exit_probs = exit_probs
-        self.mean_steps = mean_steps
-        self.p_stuck = p_stuck
-
-
-def _rows_of(
-    state_ptr: NDArray[np.int64], row_ptr: NDArray[np.int64], states: NDArray[np.int64]
-) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
-    """The rows of ``states`` and their entries: ``(row owner, entry index, row ptr)``.
-
-    ``owner[i]`` is the index (into the states' concatenated rows) of entry ``i``'s row,
-    ``entry[i]`` its index into the CSR's ``col``/``prob``, ``ptr`` the rows' entry ranges
-    (relative); rows of state ``states[j]`` are consecutive, in the state's order.
-    """
-    r0, r1 = state_ptr[states], state_ptr[states + 1]
-    n_rows = r1 - r0
-    rows = np.repeat(r0 - np.cumsum(n_rows) + n_rows, n_rows) + np.arange(int(n_rows.sum()))
-    lo, hi = row_ptr[rows], row_ptr[rows + 1]
-    length = hi - lo
-    ptr = np.zeros(rows.shape[0] + 1, dtype=np.int64)
-    np.cumsum(length, out=ptr[1:])
-    owner = np.repeat(np.arange(rows.shape[0], dtype=np.int64), length)
-    entry = lo[owner] + np.arange(int(ptr[-1]), dtype=np.int64) - ptr[owner]
-    return owner, entry, ptr
 
 
 class Lexicographic(NamedTuple):
@@ -181,7 +117,7 @@ def lexicographic(
     The core's ``steps`` objective over all the states (no start): the probability is of
     reaching ``target`` without entering ``avoid``, the steps are those until the run ends.
     """
-    res = solve(mdp, objective="steps", target=target, avoid=avoid, tol=1e-7, v0=v0)
+    res = solve(mdp, objective="steps", target=target, avoid=avoid, tol=SOLVE_TOL, v0=v0)
     assert res.probability is not None and res.steps_to_end is not None
     return Lexicographic(
         np.asarray(res.policy, dtype=np.int64),
@@ -189,112 +125,6 @@ def lexicographic(
         np.asarray(res.steps_to_end, dtype=np.float64),
         np.asarray(res.probability, dtype=np.float64),
         res,
-    )
-
-
-def option_models_numpy(
-    mdp: MDP, block_of: NDArray[np.integer], options: NDArray[np.int64]
-) -> list[OptionModel]:
-    """The option models of ``options`` (rows ``(block, toward)``), in numpy.
-
-    The option's local model is the block's states and its rim (the states outside it
-    reached in one row) as terminals; its target is the rim states in block ``toward``,
-    its avoid the other rim states. It is solved with the ``steps`` objective over all its
-    states; the exit distribution and the mean steps from the uniform distribution over
-    the entry states are the absorbing chain's (a dense linear solve: small blocks only).
-    """
-    state_ptr, row_ptr, col, prob = mdp.to_csr()
-    block_of = np.asarray(block_of)
-    out: list[OptionModel] = []
-    by_block: dict[int, tuple[NDArray[np.int64], ...]] = {}
-    for b, t in np.asarray(options, dtype=np.int64).tolist():
-        local = by_block.get(b)
-        if local is None:
-            local = by_block[b] = _local_block(state_ptr, row_ptr, col, prob, block_of, b)
-        out.append(_option_of(local, block_of, t))
-    return out
-
-
-def _local_block(
-    state_ptr: NDArray[np.int64],
-    row_ptr: NDArray[np.int64],
-    col: NDArray[np.int64],
-    prob: NDArray[np.float64],
-    block_of: NDArray[np.integer],
-    block: int,
-) -> tuple[NDArray[np.int64], ...]:
-    """A block's local model: ``(cells, rim, local state_ptr, row_ptr, col, prob, entry)``."""
-    cells = np.flatnonzero(block_of == block).astype(np.int64)
-    _, entry, ptr = _rows_of(state_ptr, row_ptr, cells)
-    succ = col[entry]
-    m = cells.shape[0]
-    pos = np.searchsorted(cells, succ)
-    inside = cells[np.minimum(pos, m - 1)] == succ
-    rim = np.unique(succ[~inside]).astype(np.int64)
-    local = np.where(inside, pos, m + np.searchsorted(rim, succ))
-    n_rows = state_ptr[cells + 1] - state_ptr[cells]
-    k = m + rim.shape[0]
-    # the rim states: one self-loop row each
-    loops = np.arange(1, rim.shape[0] + 1)
-    sp = np.concatenate([[0], np.cumsum(n_rows), int(n_rows.sum()) + loops])
-    rp = np.concatenate([ptr, ptr[-1] + np.arange(1, rim.shape[0] + 1)])
-    lc = np.concatenate([local, np.arange(m, k)])
-    lp = np.concatenate([prob[entry], np.ones(rim.shape[0])])
-    # entry: cells of the block that a row of a rim state reaches
-    _, r_entry, _ = _rows_of(state_ptr, row_ptr, rim)
-    r_succ = col[r_entry]
-    r_pos = np.searchsorted(cells, r_succ)
-    r_in = cells[np.minimum(r_pos, m - 1)] == r_succ
-    ent = np.unique(r_pos[r_in]).astype(np.int64)
-    return cells, rim, sp.astype(np.int64), rp.astype(np.int64), lc.astype(np.int64), lp, ent
-
-
-def _option_of(
-    local: tuple[NDArray[np.int64], ...], block_of: NDArray[np.integer], toward: int
-) -> OptionModel:
-    cells, rim, sp, rp, lc, lp, ent = local
-    m, r = cells.shape[0], rim.shape[0]
-    k = m + r
-    target = np.zeros(k, dtype=bool)
-    target[m:] = block_of[rim] == toward
-    avoid = np.zeros(k, dtype=bool)
-    avoid[m:] = ~target[m:]
-    lex = lexicographic(MDP(sp, rp, lc, lp), target, avoid)
-    action = np.asarray(lex.policy[:m], dtype=np.int32)
-    values = np.asarray(lex.to_end[:m], dtype=np.float64)
-    p_target = lex.probability[:m]
-    # The absorbing chain of the option's policy over the acting states.
-    acts = action >= 0
-    rows = sp[:m] + np.maximum(action, 0)
-    q = np.zeros((m, k))
-    for i in np.flatnonzero(acts).tolist():
-        lo, hi = int(rp[rows[i]]), int(rp[rows[i] + 1])
-        np.add.at(q[i], lc[lo:hi], lp[lo:hi])
-    start = np.zeros(m)
-    src = ent if ent.shape[0] else np.arange(m)
-    start[src] = 1.0 / src.shape[0]
-    # visits x: x = start + x Q  over acting states; mass on a non-acting state is stuck
-    a_idx = np.flatnonzero(acts)
-    qa = q[np.ix_(a_idx, a_idx)]
-    visits = np.zeros(m)
-    if a_idx.shape[0]:
-        visits[a_idx] = np.linalg.solve((np.eye(a_idx.shape[0]) - qa).T, start[a_idx])
-    flow = visits @ q  # mass arriving at every local state in one step from an acting state
-    stuck_in = start.copy()
-    stuck_in[a_idx] = 0.0
-    stuck_in[~acts] += flow[:m][~acts]
-    exit_mass = flow[m:]
-    keep = exit_mass > 0
-    return OptionModel(
-        cells,
-        action,
-        np.where(acts, values, np.inf),
-        p_target,
-        cells[ent],
-        rim[keep],
-        exit_mass[keep],
-        float(visits.sum()),
-        float(stuck_in.sum()),
     )
 
 
@@ -326,6 +156,9 @@ class WorldOptions:
         exit_cells: int64, cells outside the room where an option ends; -1 (last, if
             any) for the mass that reaches a cell without action.
         exit_probs: f64, their probabilities (from the same uniform distribution).
+        cell_base: int64[n_cells], each cell's entry in ``action`` under its room's first
+            option; under the room's option ``j`` it is ``cell_base + j * cell_stride``.
+        cell_stride: int64[n_cells], the number of cells of each cell's room.
     """
 
     slip: float
@@ -342,6 +175,8 @@ class WorldOptions:
     exit_ptr: NDArray[np.int64]
     exit_cells: NDArray[np.int64]
     exit_probs: NDArray[np.float64]
+    cell_base: NDArray[np.int64]
+    cell_stride: NDArray[np.int64]
 
     @property
     def n_options(self) -> int:
@@ -367,6 +202,8 @@ class WorldOptions:
                 self.exit_ptr,
                 self.exit_cells,
                 self.exit_probs,
+                self.cell_base,
+                self.cell_stride,
             )
         )
 
@@ -386,6 +223,9 @@ class WorldOptions:
 def build_world_options(world: World, slip: float) -> WorldOptions:
     """Every room's options toward each of its neighbouring rooms, with their models.
 
+    One call into the core (``option_models``: the rooms' local models solved with the
+    lexicographic ``steps`` objective and the exit distributions propagated, in parallel).
+
     Args:
         world: the world.
         slip: the slip probability (> 0).
@@ -401,16 +241,24 @@ def build_world_options(world: World, slip: float) -> WorldOptions:
     room = np.repeat(np.arange(nb, dtype=np.int64), degree)
     local = np.arange(room.shape[0]) - np.repeat(np.cumsum(degree) - degree, degree)
     toward = np.asarray(table, dtype=np.int64)[room, local]
-    models = option_models_numpy(world.to_mdp(slip), boc, np.stack([room, toward], axis=1))
+    pairs = np.ascontiguousarray(np.stack([room, toward], axis=1), dtype=np.int64)
+    models = _core.option_models(
+        world.to_mdp(slip)._core, np.ascontiguousarray(boc, dtype=np.int32), pairs
+    )
     cells = np.argsort(boc, kind="stable").astype(np.int64)
     cell_ptr = np.zeros(nb + 1, dtype=np.int64)
     np.cumsum(np.bincount(boc, minlength=nb), out=cell_ptr[1:])
+    # the mass that reaches a cell without action ends "at cell -1"; the mass the core's
+    # propagation leaves inside (below its cap, 1e-12) is rounding: the exits are scaled
+    # to the rest
     p_stuck = np.array([o.p_stuck for o in models], dtype=np.float64)
-    # the mass that reaches a cell without action ends "at cell -1"
-    ex_cells = [np.append(o.exit_cells, -1) if o.p_stuck > 0 else o.exit_cells for o in models]
-    ex_probs = [
-        np.append(o.exit_probs, o.p_stuck) if o.p_stuck > 0 else o.exit_probs for o in models
-    ]
+    ex_cells, ex_probs = [], []
+    for o, p in zip(models, p_stuck.tolist(), strict=True):
+        probs = np.asarray(o.exit_probs, dtype=np.float64)
+        if probs.shape[0] and o.p_unfinished > 0:
+            probs = probs * ((1.0 - p) / probs.sum())
+        ex_cells.append(np.append(o.exit_cells, -1) if p > 0 else np.asarray(o.exit_cells))
+        ex_probs.append(np.append(probs, p) if p > 0 else probs)
     room_ptr = np.zeros(nb + 1, dtype=np.int64)
     np.cumsum(degree, out=room_ptr[1:])
 
@@ -420,6 +268,11 @@ def build_world_options(world: World, slip: float) -> WorldOptions:
         return out
 
     empty = [np.zeros(0)]
+    action_ptr = ptr([o.action.shape[0] for o in models])
+    sizes = np.diff(cell_ptr)
+    rank = np.empty(cells.shape[0], dtype=np.int64)
+    rank[cells] = np.arange(cells.shape[0])
+    cell_base = action_ptr[room_ptr[boc]] + rank - cell_ptr[boc]
     return WorldOptions(
         float(slip),
         room_ptr,
@@ -431,10 +284,12 @@ def build_world_options(world: World, slip: float) -> WorldOptions:
         np.array([o.mean_steps for o in models], dtype=np.float64),
         p_stuck,
         np.concatenate([o.action for o in models] or empty).astype(np.int8),
-        ptr([o.action.shape[0] for o in models]),
+        action_ptr,
         ptr([c.shape[0] for c in ex_cells]),
         np.concatenate(ex_cells or empty).astype(np.int64),
         np.minimum(np.concatenate(ex_probs or empty), 1.0),
+        cell_base,
+        sizes[boc].astype(np.int64),
     )
 
 
@@ -752,10 +607,7 @@ def solve_edge(
     cells_to = np.concatenate([wo.exit_cells[o_entry], indices[e_entry].astype(np.int64)])
     if world.n_cells <= DENSE_RATIO * cells_to.shape[0]:
         # cheaper to number every cell once than to ask the guards about these
-        dense = np.full(world.n_cells, FAILURE, dtype=np.int32)
-        dense[wo.room_cells(pure_rooms)] = np.repeat(
-            room_state[pure_rooms], np.diff(wo.cell_ptr)[pure_rooms]
-        )
+        dense = np.maximum(room_state.astype(np.int32), FAILURE)[boc]
         dense[expanded] = layout.base + np.arange(expanded.shape[0])
         dense[goal.mask] = TARGET
         layout = EdgeLayout(goal, stay, boc, room_state, expanded, layout.base, dense)
@@ -810,8 +662,13 @@ def solve_edge(
         start_of = np.searchsorted(rs - 2, np.arange(n_pure))
         chosen = used[start_of[ok] + row[ok]]
         choice = dict(zip(wo.room[chosen].tolist(), wo.local[chosen].tolist(), strict=True))
-        c_cells, c_act = wo.cells_of(chosen)
-        cell_policy[c_cells] = c_act
+        # every cell of a pure room takes its room's chosen option's action
+        local = np.full(nb, -1, dtype=np.int64)
+        local[wo.room[chosen]] = wo.local[chosen]
+        per_cell = local[boc]
+        sel = np.flatnonzero(per_cell >= 0)
+        at = wo.cell_base[sel] + per_cell[sel] * wo.cell_stride[sel]
+        cell_policy[sel] = wo.action[at]
     if expanded.shape[0]:
         cell_policy[expanded] = np.where(free, policy[layout.base :], follows).astype(np.int8)
     sol = EdgeSolution(layout, values, lex.probability, cell_policy, csr, choice, n_pure == 0)
