@@ -89,8 +89,13 @@ def plan(
             (not the formula, which needs what led to ``start_state``).
         slip: the slip probability (default: the world's own; 0: deterministic). With
             ``slip > 0`` P-MDP returns a policy over the product and the plan is its most
-            likely execution; AP-MDP solves every sub-problem at level 0 on the slippery
-            world (the abstract levels assume deterministic abstract actions).
+            likely execution; AP-MDP (``level_rule="semantic"``, ``objective="steps"``)
+            solves each automaton edge as a semi-MDP over room options
+            (:mod:`apmdp.plan.slippery`), returns the hierarchical policy over (cell,
+            automaton state) they compose and plans its nominal execution (the syntactic
+            rule, the paper's objective and ``apmdp-level0`` solve every sub-problem at
+            level 0 on the slippery world). Either way ``expected_steps`` and
+            ``success_probability`` are the returned policy's, evaluated exactly.
         level_rule: AP-MDP's level of a sub-problem: ``"semantic"`` (the highest level
             whose blocks determine both guards) or ``"syntactic"`` (the paper's: the lowest
             level of the propositions the guards mention).

@@ -94,12 +94,16 @@ class PlanStats:
             distinct (q, q', start cell) sub-problems), ``considered_states`` (summed over
             every solve: the states it considered, i.e. reached from its start) and, in
             slippery worlds, ``evaluated_states`` (the product states the returned
-            policy's Markov chain reaches from the start).
+            policy's Markov chain reaches from the start); AP-MDP on a slippery world:
+            ``abstract_states`` (summed over its edges' semi-MDPs), ``options_built`` (room
+            options whose models this call built) and ``options_reused`` (taken from the
+            planning context).
         paths: the automaton paths AP-MDP tried, with their outcome.
         paths_total: number of simple paths enumerated (before the bound).
         paths_truncated: whether the path bound cut the enumeration.
         fallbacks: the completeness fallbacks taken, as readable strings.
-        levels_used: count of sub-problems solved at each level (keys are levels as str).
+        levels_used: count of sub-problems solved at each level (keys are levels as str;
+            AP-MDP's semi-MDP edge solves on a slippery world count at level 1).
         memo_hits: sub-problems answered from the memo.
         abstract_plans: every abstract plan solved (memo misses only), as
             ``{"level": L, "blocks": [block index, ...]}`` (indices into the world's rooms
