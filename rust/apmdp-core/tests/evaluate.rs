@@ -76,33 +76,6 @@ fn case() -> impl Strategy<Value = Case> {
     )
 }
 
-/// Solves `a x = b` (dense, partial pivoting); `a` is non-singular.
-fn dense_solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
-    let m = b.len();
-    for k in 0..m {
-        let p = (k..m)
-            .max_by(|&i, &j| a[i][k].abs().total_cmp(&a[j][k].abs()))
-            .unwrap();
-        a.swap(k, p);
-        b.swap(k, p);
-        let (top, rest) = a.split_at_mut(k + 1);
-        let pivot = &top[k];
-        for (i, row) in rest.iter_mut().enumerate() {
-            let f = row[k] / pivot[k];
-            for (x, &y) in row[k..].iter_mut().zip(&pivot[k..]) {
-                *x -= f * y;
-            }
-            b[k + 1 + i] -= f * b[k];
-        }
-    }
-    let mut x = vec![0.0; m];
-    for k in (0..m).rev() {
-        let s: f64 = (k + 1..m).map(|j| a[k][j] * x[j]).sum();
-        x[k] = (b[k] - s) / a[k][k];
-    }
-    x
-}
-
 /// The straightforward reference: the dense chain over every (s, q) pair, graph
 /// closures for "probability 1", dense linear solves for the values.
 /// Returns (probability, steps when it is 1, reached pairs).
@@ -182,7 +155,7 @@ fn reference(c: &Case) -> (f64, Option<f64>, usize) {
             })
             .collect();
         let b = live.iter().map(|&i| rhs(i)).collect();
-        dense_solve(a, b)
+        common::linear_solve(a, b)
     };
     let value = |x: &[f64]| pos(s0).map_or(0.0, |k| x[k]);
     let prob = value(&system(&|i| {

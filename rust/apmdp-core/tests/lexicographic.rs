@@ -37,28 +37,6 @@ fn random_case() -> impl Strategy<Value = Case> {
     })
 }
 
-/// Solves `a x = b` (a small dense system, nonsingular) by Gaussian elimination.
-fn linear_solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
-    let m = b.len();
-    for c in 0..m {
-        let p = (c..m)
-            .max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))
-            .unwrap();
-        a.swap(c, p);
-        b.swap(c, p);
-        for r in 0..m {
-            if r != c {
-                let f = a[r][c] / a[c][c];
-                for k in c..m {
-                    a[r][k] -= f * a[c][k];
-                }
-                b[r] -= f * b[c];
-            }
-        }
-    }
-    (0..m).map(|i| b[i] / a[i][i]).collect()
-}
-
 /// Per state of a Markov chain (`p[s]`: successor probabilities; `absorbing` states have
 /// none used), whether `goal` is reached with positive probability.
 fn reaches(p: &[Vec<(usize, f64)>], absorbing: &[bool], goal: &[bool]) -> Vec<bool> {
@@ -98,7 +76,7 @@ fn evaluate(p: &[Vec<(usize, f64)>], target: &[bool], end: &[bool]) -> (Vec<f64>
             }
         }
     }
-    let x = linear_solve(a, b);
+    let x = common::linear_solve(a, b);
     let mut prob: Vec<f64> = (0..n).map(|s| if target[s] { 1.0 } else { 0.0 }).collect();
     for (i, &s) in idx.iter().enumerate() {
         prob[s] = x[i];
@@ -140,7 +118,7 @@ fn evaluate(p: &[Vec<(usize, f64)>], target: &[bool], end: &[bool]) -> (Vec<f64>
             }
         }
     }
-    let x = linear_solve(a, b);
+    let x = common::linear_solve(a, b);
     let mut steps: Vec<f64> = (0..n)
         .map(|s| if end[s] { 0.0 } else { f64::INFINITY })
         .collect();
@@ -432,4 +410,23 @@ fn plan_leaves_a_most_likely_cycle() {
     let plain = solve(&mdp, Objective::MinCost, &p, &Options::default(), &|| false).unwrap();
     assert_eq!(plain.policy[0], -1);
     assert!(plain.probability.is_none() && plain.steps_to_end.is_none());
+}
+
+#[test]
+fn linear_solve_inverts_a_system_that_needs_pivoting() {
+    // a[0][0] = 0: without the row swap the elimination divides by zero.
+    let a = vec![
+        vec![0.0, 2.0, 1.0],
+        vec![1.0, 1.0, 0.0],
+        vec![3.0, 0.0, 1.0],
+    ];
+    let x = [1.0, -2.0, 0.5];
+    let b: Vec<f64> = a
+        .iter()
+        .map(|r| r.iter().zip(&x).map(|(p, q)| p * q).sum())
+        .collect();
+    let got = common::linear_solve(a, b);
+    for (g, w) in got.iter().zip(&x) {
+        assert!((g - w).abs() < 1e-12, "{got:?}");
+    }
 }

@@ -39,3 +39,32 @@ pub fn random_mdp() -> impl Strategy<Value = Csr> {
             })
     })
 }
+
+/// Solves `a x = b` (a small dense system, nonsingular) by Gaussian elimination with
+/// partial pivoting: the exact reference of the tests' chains.
+#[allow(dead_code)] // each test binary compiles this module; not all of them solve
+pub fn linear_solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
+    let m = b.len();
+    for k in 0..m {
+        let p = (k..m)
+            .max_by(|&i, &j| a[i][k].abs().total_cmp(&a[j][k].abs()))
+            .unwrap();
+        a.swap(k, p);
+        b.swap(k, p);
+        let (top, rest) = a.split_at_mut(k + 1);
+        let pivot = &top[k];
+        for (i, row) in rest.iter_mut().enumerate() {
+            let f = row[k] / pivot[k];
+            for (x, &y) in row[k..].iter_mut().zip(&pivot[k..]) {
+                *x -= f * y;
+            }
+            b[k + 1 + i] -= f * b[k];
+        }
+    }
+    let mut x = vec![0.0; m];
+    for k in (0..m).rev() {
+        let s: f64 = (k + 1..m).map(|j| a[k][j] * x[j]).sum();
+        x[k] = (b[k] - s) / a[k][k];
+    }
+    x
+}
