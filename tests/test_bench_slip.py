@@ -177,6 +177,35 @@ def test_gap_and_success_rules_on_made_up_rows() -> None:
     assert "slip" not in summarize(rows, methods=("apmdp", "pmdp"), settings={"n_tasks": 4})
 
 
+@pytest.mark.parametrize(
+    ("e", "opt", "named"),
+    [
+        (True, 10.0, "expected_steps is True"),
+        (10.0, np.bool_(False), "optimum is np.False_"),
+        (float("nan"), 10.0, "expected_steps is nan"),
+        (10.0, float("nan"), "optimum is nan"),
+        (-1.0, 10.0, "expected_steps is -1.0"),
+        ("11", 10.0, "expected_steps is '11'"),
+    ],
+)
+def test_gap_refuses_values_no_expectation_has(e: object, opt: object, named: str) -> None:
+    # a broken row is an error, never a silently missing (or negative) gap
+    with pytest.raises(InvalidArgumentError, match=re.escape(named)):
+        gap(e, opt)  # type: ignore[arg-type]
+    assert gap(np.float64(12.0), 10) == pytest.approx(0.2) and gap(0.0, 0.0) is None
+
+
+def test_median_evaluation_time_counts_the_solved_rows_only() -> None:
+    rows = [
+        _row(0, "apmdp", "solved", 10.0, 1.0) | {"seconds_evaluate": 0.0},
+        _row(1, "apmdp", "solved", 10.0, 1.0) | {"seconds_evaluate": 0.004},
+        _row(2, "apmdp", "budget", None, None) | {"seconds_evaluate": 0.0},
+    ]
+    s = summarize(rows, methods=("apmdp",), settings={"slip": 0.2, "n_tasks": 3})
+    # (an unsolved row was not evaluated: its 0.0 is left out, a solved row's 0.0 is not)
+    assert s["slip"]["methods"]["apmdp"]["median_seconds_evaluate"] == pytest.approx(0.002)
+
+
 def test_resume_keeps_the_slip_and_refuses_another(e1, tmp_path) -> None:
     out = tmp_path / "run"
     first = run_benchmark(e1, out, n_tasks=3, seed=1, slip=SLIP, progress=False, figures=False)

@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from apmdp.errors import InvalidArgumentError
+
 __all__ = [
     "PAPER_FIGURES",
     "SUCCESS_TOLERANCE",
@@ -46,6 +48,11 @@ def gap(expected_steps: float | None, optimum: float | None) -> float | None:
         optimum is positive (a policy that completes the task with probability below 1
         has no finite expectation; a benchmark's tasks are never satisfied at the start).
 
+    Raises:
+        InvalidArgumentError: either value is not a number (a bool among them), NaN or
+            negative: no expected number of steps is, so the row is broken (never a
+            silently missing gap).
+
     >>> gap(11.0, 10.0)
     0.1
     >>> gap(float("inf"), 10.0) is None
@@ -53,10 +60,23 @@ def gap(expected_steps: float | None, optimum: float | None) -> float | None:
     """
     if expected_steps is None or optimum is None:
         return None
-    e, opt = float(expected_steps), float(optimum)
+    e = _expected("expected_steps", expected_steps)
+    opt = _expected("optimum", optimum)
     if not (math.isfinite(e) and math.isfinite(opt)) or opt <= 0:
         return None
     return (e - opt) / opt
+
+
+def _expected(name: str, value: object) -> float:
+    """``value`` as an expected number of steps: a number in ``[0, inf]``, else an error."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.number):
+        raise InvalidArgumentError(
+            f"{name} is {value!r}, expected a number of steps (a float in [0, inf])"
+        )
+    v = float(value)
+    if math.isnan(v) or v < 0:
+        raise InvalidArgumentError(f"{name} is {v!r}, expected a number of steps in [0, inf]")
+    return v
 
 
 def add_gaps(rows: Sequence[dict[str, Any]], baseline: str = "pmdp") -> None:
@@ -235,7 +255,12 @@ def _slip_summary(
     }
     for method in methods:
         rs = [(i, t[method]) for i, t in sorted(complete.items())]
-        evaluate = [float(r["seconds_evaluate"]) for _, r in rs if r.get("seconds_evaluate")]
+        # The exact evaluation runs on solved rows only (the others record 0.0).
+        evaluate = [
+            float(r["seconds_evaluate"])
+            for _, r in rs
+            if r["status"] == "solved" and r.get("seconds_evaluate") is not None
+        ]
         steps = [
             float(r["expected_steps"])
             for _, r in rs
