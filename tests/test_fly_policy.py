@@ -230,6 +230,24 @@ def test_bad_policies_and_results_are_refused() -> None:
         fly_policy(DRONE, result, max_steps=0)
 
 
+def test_a_result_planned_for_another_world_is_refused() -> None:
+    # its cell indices are another world's: flying them here would be silently wrong
+    e2 = apmdp.worlds.get("e2")
+    other = apmdp.plan(e2, "F room_2", slip=SLIP)
+    assert other.solved and other.policy is not None
+    with pytest.raises(InvalidArgumentError, match="built for the world 'e2'"):
+        fly_policy(apmdp.worlds.get("e1"), other, slip=SLIP, seed=0)
+    # the same letters (a copy of the world) but policy rows of another length
+    result = apmdp.plan(DRONE, "F red_room", slip=SLIP)
+    assert result.policy is not None
+    q = result.automaton_states[0]
+    result.policy = {**result.policy, q: result.policy[q][:-1]}
+    with pytest.raises(
+        InvalidArgumentError, match=rf"policy\[{q}\] has {DRONE.n_cells - 1} entries"
+    ):
+        fly_policy(DRONE, result, slip=SLIP, seed=0)
+
+
 def test_start_state_plans_are_checked_on_the_automaton() -> None:
     # A plan for what is left after the orange room: the flown trace alone does not
     # satisfy the formula, so the check runs the automaton from the plan's start state.

@@ -299,14 +299,16 @@ def fly_policy(
         The :class:`Flight` (mode ``policy``).
 
     Raises:
-        InvalidArgumentError: A result that is no :class:`~apmdp.plan.PlanResult`, a solved
-            one without a policy (planned without slip), a policy entry that is no action
-            id, a bad slip, seed or budget.
+        InvalidArgumentError: A result that is no :class:`~apmdp.plan.PlanResult`, one
+            planned for another world (other letters, or policy rows of another length), a
+            solved one without a policy (planned without slip), a policy entry that is no
+            action id, a bad slip, seed or budget.
         PlanCheckError: A flight that reached ``done`` failed the independent check (a bug).
     """
     _check_budget(max_steps)
     if not isinstance(result, PlanResult):
         raise InvalidArgumentError(f"result is {type(result).__name__}; expected a PlanResult")
+    _check_planned_for(world, result)
     start = result.cells[0] if result.cells else None
     drone = SimulatedDrone(world, slip=world.slip if slip is None else slip, seed=seed, start=start)
     return _follow(world, result, drone, max_steps)
@@ -355,6 +357,24 @@ def _follow(world: World, result: PlanResult, drone: SimulatedDrone, max_steps: 
             if q == task.rejecting:
                 outcome, flight.reason = "violated", _violation(move)
     return _finish(world, task, flight, outcome, q, result.automaton_states[0])
+
+
+def _check_planned_for(world: World, result: PlanResult) -> None:
+    """Refuse a result planned for another world: its cell indices would be ``world``'s.
+
+    Raises:
+        InvalidArgumentError: The result's task has other letters than ``world``'s cells
+            (:meth:`~apmdp.plan.task.Task.for_world`), or a policy row has not one entry
+            per free cell of ``world`` (both named).
+    """
+    if result.task is not None:
+        result.task.for_world(world)
+    for q, row in (result.policy or {}).items():
+        if len(row) != world.n_cells:
+            raise InvalidArgumentError(
+                f"policy[{q}] has {len(row)} entries, expected one per free cell of "
+                f"{world.name!r} ({world.n_cells}): the result was planned for another world"
+            )
 
 
 def _policy_action(policy: Mapping[int, Sequence[int] | np.ndarray], q: int, cell: int) -> int:
