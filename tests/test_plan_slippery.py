@@ -509,3 +509,99 @@ def test_semi_mdp_matrix_is_an_mdp() -> None:
     res = apmdp.plan(world, "F goal", slip=0.3)
     assert res.solved and res.success_probability == 1.0
     assert isinstance(world.to_mdp(0.3), MDP)
+
+
+def _semi_mdp_by_rows(
+    world: World,
+    dense: NDArray[np.int32],
+    base: int,
+    used: NDArray[np.int64],
+    rs: NDArray[np.int64],
+    expanded: NDArray[np.int64],
+    follows: NDArray[np.int8],
+    slip: float,
+) -> tuple[list[list[list[tuple[int, float]]]], list[float]]:
+    """The semi-MDP's rows state by state in plain Python (what the core's is checked against)."""
+    wo = context_of(world).world_options(slip)[0]
+    indptr, indices, probs = world.transition_csr(slip)
+    states: list[list[list[tuple[int, float]]]] = [[[(0, 1.0)]], [[(1, 1.0)]]]
+    costs = [1.0, 1.0]
+    for s in range(2, base):
+        rows = []
+        for o in used[rs == s].tolist():
+            lo, hi = int(wo.exit_ptr[o]), int(wo.exit_ptr[o + 1])
+            rows.append(
+                [
+                    (1 if c < 0 else int(dense[c]), float(p))
+                    for c, p in zip(
+                        wo.exit_cells[lo:hi].tolist(), wo.exit_probs[lo:hi], strict=True
+                    )
+                ]
+            )
+            costs.append(float(wo.mean_steps[o]))
+        if not rows:
+            rows, costs = [[(1, 1.0)]], [*costs, 1.0]
+        states.append(rows)
+    for c, a in zip(expanded.tolist(), follows.tolist(), strict=True):
+        rows = []
+        for r in range(6) if a < 0 else [a]:
+            lo, hi = int(indptr[6 * c + r]), int(indptr[6 * c + r + 1])
+            rows.append(
+                [
+                    (int(dense[t]), float(p))
+                    for t, p in zip(indices[lo:hi], probs[lo:hi], strict=True)
+                ]
+            )
+            costs.append(1.0)
+        states.append(rows)
+    return states, costs
+
+
+def test_core_semi_mdp_equals_a_row_by_row_assembly(e1: World) -> None:
+    slip = SLIP
+    wo = context_of(e1).world_options(slip)[0]
+    boc = np.asarray(e1.hierarchy.block_of_cell(1))
+    nb = int(boc.max()) + 1
+    # rooms 0, 2, 4, ... abstract; rooms 1 and 3 expanded, room 3's cells following their
+    # first option; the goal: room 5's first cell; other rooms' cells failures
+    pure = np.arange(0, nb, 2)
+    room_state = np.full(nb, -1, dtype=np.int64)
+    room_state[pure] = 2 + np.arange(pure.shape[0])
+    base = 2 + pure.shape[0]
+    expanded = np.sort(np.flatnonzero((boc == 1) | (boc == 3))).astype(np.int64)
+    follows = np.full(expanded.shape[0], -1, dtype=np.int8)
+    in3 = boc[expanded] == 3
+    follows[in3] = wo.action[wo.cell_base[expanded[in3]]]
+    assert (follows[in3] >= 0).any()
+    dense = np.maximum(room_state.astype(np.int32), 1)[boc]
+    dense[expanded] = base + np.arange(expanded.shape[0], dtype=np.int32)
+    dense[np.flatnonzero(boc == 5)[0]] = 0
+    used = np.flatnonzero(np.isin(wo.room, pure[1:]))  # room 0 has no option: one failure row
+    rs = room_state[wo.room[used]]
+    args = (wo.exit_ptr, wo.exit_cells, wo.exit_probs, wo.mean_steps, expanded, follows)
+    model = MDP._wrap(_core.semi_mdp(e1.to_mdp(slip)._core, dense, base, used, rs, *args))
+    want, costs = _semi_mdp_by_rows(e1, dense, base, used, rs, expanded, follows, slip)
+    state_ptr, row_ptr, col, prob = model.to_csr()
+    got = [
+        [
+            list(
+                zip(
+                    col[row_ptr[r] : row_ptr[r + 1]].tolist(),
+                    prob[row_ptr[r] : row_ptr[r + 1]].tolist(),
+                    strict=True,
+                )
+            )
+            for r in range(state_ptr[s], state_ptr[s + 1])
+        ]
+        for s in range(model.n_states)
+    ]
+    assert model.n_states == base + expanded.shape[0]
+    assert got == [[[(t, p) for t, p in row if p > 0] for row in rows] for rows in want]
+    assert model.cost is not None and model.cost.tolist() == costs
+    # bad input is named
+    with pytest.raises(apmdp.errors.InvalidArgumentError, match=r"state_of has length 3"):
+        _core.semi_mdp(e1.to_mdp(slip)._core, dense[:3], base, used, rs, *args)
+    bad = follows.copy()
+    bad[0] = 6
+    with pytest.raises(apmdp.errors.InvalidArgumentError, match=r"follows\[0\] is 6"):
+        _core.semi_mdp(e1.to_mdp(slip)._core, dense, base, used, rs, *args[:-1], bad)

@@ -290,5 +290,18 @@ class OptionModel:
 def option_models(
     mdp: Mdp, block_of: NDArray[np.int32], options: NDArray[np.int64]
 ) -> list[OptionModel]: ...
+def semi_mdp(
+    world: Mdp,
+    state_of: NDArray[np.int32],
+    base: int,
+    options: NDArray[np.int64],
+    option_state: NDArray[np.int64],
+    exit_ptr: NDArray[np.int64],
+    exit_cells: NDArray[np.int64],
+    exit_probs: NDArray[np.float64],
+    mean_steps: NDArray[np.float64],
+    expanded: NDArray[np.int64],
+    follows: NDArray[np.int8],
+) -> Mdp: ...
 def _set_poll_hook(hook: Callable[[int], object] | None) -> None:
     """Test hook: ``hook(n)`` runs at every poll of the core (n = 1, 2, ... per call)."""

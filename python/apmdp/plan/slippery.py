@@ -70,9 +70,6 @@ __all__ = [
 
 #: Probabilities within this of the best count as the best (the look-ahead's ties).
 PROB_TOL = 1e-12
-#: An edge numbers every cell once (``EdgeLayout.dense``) when the world has at most this
-#: many cells per successor entry it maps.
-DENSE_RATIO = 4
 #: The first edge's semi-MDP expands every room when the rooms a run from the start can
 #: reach hold at most this many cells (a region this small is solved exactly, at once).
 EXACT_CELLS = 1024
@@ -323,17 +320,32 @@ class EdgeLayout:
     State :data:`TARGET` is a goal cell reached, :data:`FAILURE` a cell in neither guard,
     then one state per pure stay room (``room_state``), then one per stay cell of an
     expanded room (``expanded``, sorted, from state ``base`` on); the cells of rooms left
-    out (not reached from the start) count as failures. ``dense``, when given, is the
-    state of every cell (a lookup instead of the guards' and rooms').
+    out (not reached from the start) count as failures. ``dense`` is the state of every
+    cell (int32, as the core's ``semi_mdp`` reads it).
     """
 
     goal: Guard
     stay: Guard
-    boc: NDArray[np.integer]
     room_state: NDArray[np.int64]
     expanded: NDArray[np.int64]
     base: int
-    dense: NDArray[np.int32] | None = None
+    dense: NDArray[np.int32]
+
+    @classmethod
+    def of(
+        cls,
+        goal: Guard,
+        stay: Guard,
+        boc: NDArray[np.integer],
+        room_state: NDArray[np.int64],
+        expanded: NDArray[np.int64],
+    ) -> EdgeLayout:
+        """The layout with pure rooms ``room_state`` (-1: none) and ``expanded`` cells."""
+        base = 2 + int((room_state >= 0).sum())
+        dense = np.maximum(room_state.astype(np.int32), FAILURE)[boc]
+        dense[expanded] = base + np.arange(expanded.shape[0], dtype=np.int32)
+        dense[goal.mask] = TARGET
+        return cls(goal, stay, room_state, expanded, base, dense)
 
     @property
     def n_states(self) -> int:
@@ -342,27 +354,7 @@ class EdgeLayout:
 
     def state_of(self, cells: NDArray[np.int64]) -> NDArray[np.int64]:
         """The state of each of ``cells`` once the automaton has read it (-1: failure)."""
-        if self.dense is not None:
-            return np.where(cells >= 0, self.dense[cells], FAILURE).astype(np.int64)
-        out = np.full(cells.shape[0], FAILURE, dtype=np.int64)
-        real = cells >= 0
-        if not real.all():
-            out[real] = self.state_of(cells[real])
-            return out
-        s = self.stay.at(cells)
-        rs = self.room_state[self.boc[cells]]
-        pure = s & (rs >= 0)
-        out[pure] = rs[pure]
-        fine = s & (rs < 0)
-        if fine.any():
-            c = cells[fine]
-            exp = self.expanded
-            pos = np.minimum(np.searchsorted(exp, c), max(exp.shape[0] - 1, 0))
-            hit = exp[pos] == c if exp.shape[0] else np.zeros(c.shape[0], dtype=bool)
-            # a stay cell of a room left out of the semi-MDP (not reached) stays a failure
-            out[np.flatnonzero(fine)[hit]] = self.base + pos[hit]
-        out[self.goal.at(cells)] = TARGET
-        return out
+        return np.where(cells >= 0, self.dense[cells], FAILURE).astype(np.int64)
 
 
 @dataclass(frozen=True)
@@ -553,82 +545,20 @@ def solve_edge(
     cells, act = cells[order], act[order]
     keep = stay.at(cells)
     expanded, follows = cells[keep], act[keep]
-    layout = EdgeLayout(goal, stay, boc, room_state, expanded, 2 + n_pure)
+    layout = EdgeLayout.of(goal, stay, boc, room_state, expanded)
     n_states = layout.n_states
 
-    # Rows, state by state (so the entries come out in row order): the target and the
-    # failure one self-loop each; a pure room its usable options (toward a room that is
-    # not all failure, with a finite mean); an expanded cell its six moves, or the one it
-    # follows.
+    # The rows (the core's semi_mdp, one call): the target and the failure one self-loop
+    # each; a pure room its usable options (toward a room that is not all failure, with a
+    # finite mean; none: one row to the failure); an expanded cell its six moves, or the
+    # one it follows.
     usable = (
         pure[wo.room] & ~avoid_room[wo.toward] & np.isfinite(wo.mean_steps) & (wo.p_stuck < 1.0)
     )
     used = np.flatnonzero(usable)
-    per_room = np.bincount(room_state[wo.room[used]] - 2, minlength=n_pure)
-    n_rows = np.ones(n_states, dtype=np.int64)
-    # a room with no way out keeps one row, to the failure
-    n_rows[2 : 2 + n_pure] = np.maximum(per_room, 1)
-    free = follows < 0
-    n_rows[layout.base :] = np.where(free, N_ACTIONS, 1)
-    state_ptr = np.zeros(n_states + 1, dtype=np.int64)
-    np.cumsum(n_rows, out=state_ptr[1:])
-    total_rows = int(state_ptr[-1])
-    cost = np.ones(total_rows)
-
-    csr = world.transition_csr(slip)
-    indptr, indices, probs = csr
-    # room rows: the usable options in room order (rooms without one get a failure row)
-    o_owner, o_entry = _gather(wo.exit_ptr[used], wo.exit_ptr[used + 1])
-    room_row = np.zeros(used.shape[0], dtype=np.int64)
     rs = room_state[wo.room[used]]
-    if used.shape[0]:
-        rank = np.arange(used.shape[0]) - np.searchsorted(rs, rs)
-        room_row = state_ptr[rs] + rank
-        cost[room_row] = wo.mean_steps[used]
-    dead = np.zeros(0, dtype=np.int64)
-    has = per_room > 0
-    if n_pure:
-        dead = state_ptr[2 + np.flatnonzero(~has)]
-    # expanded rows, in order
-    first = state_ptr[layout.base : -1]
-    reps = np.where(free, N_ACTIONS, 1)
-    cell_rep = np.repeat(expanded, reps)
-    k = np.arange(cell_rep.shape[0]) - np.repeat(np.cumsum(reps) - reps, reps)
-    world_rows = cell_rep * N_ACTIONS + np.where(np.repeat(free, reps), k, np.repeat(follows, reps))
-    e_owner, e_entry = _gather(indptr[world_rows], indptr[world_rows + 1])
-    owner = np.concatenate(
-        [
-            np.array([0, 1], dtype=np.int64),
-            room_row[o_owner],
-            dead,
-            (first[0] if first.shape[0] else 0) + e_owner,
-        ]
-    )
-    cells_to = np.concatenate([wo.exit_cells[o_entry], indices[e_entry].astype(np.int64)])
-    if world.n_cells <= DENSE_RATIO * cells_to.shape[0]:
-        # cheaper to number every cell once than to ask the guards about these
-        dense = np.maximum(room_state.astype(np.int32), FAILURE)[boc]
-        dense[expanded] = layout.base + np.arange(expanded.shape[0])
-        dense[goal.mask] = TARGET
-        layout = EdgeLayout(goal, stay, boc, room_state, expanded, layout.base, dense)
-    mapped = layout.state_of(cells_to)
-    n_room_entries = o_entry.shape[0]
-    col = np.concatenate(
-        [
-            np.array([TARGET, FAILURE], dtype=np.int64),
-            mapped[:n_room_entries],
-            np.full(dead.shape[0], FAILURE, dtype=np.int64),
-            mapped[n_room_entries:],
-        ]
-    )
-    prob = np.concatenate(
-        [np.ones(2), wo.exit_probs[o_entry], np.ones(dead.shape[0]), probs[e_entry]]
-    )
-    if dead.shape[0]:
-        order = np.argsort(owner, kind="stable")
-        owner, col, prob = owner[order], col[order], prob[order]
-    row_ptr = np.zeros(total_rows + 1, dtype=np.int64)
-    np.cumsum(np.bincount(owner, minlength=total_rows), out=row_ptr[1:])
+    has = np.bincount(rs - 2, minlength=n_pure) > 0
+    csr = world.transition_csr(slip)
     target = np.zeros(n_states, dtype=bool)
     target[TARGET] = True
     avoid = np.zeros(n_states, dtype=bool)
@@ -642,10 +572,25 @@ def solve_edge(
             v0[2 : 2 + n_pure] = warm.values[warm.layout.room_state[pure_rooms]]
         v0[~np.isfinite(v0)] = 0.0
         v0[:2] = 0.0
-    t1 = time.perf_counter()
-    # unit costs given as none: the core then starts from the shortest-path lower bound
+    # unit costs (no pure room) come as none: the core then starts from the shortest-path
+    # lower bound
     unit = n_pure == 0
-    model = MDP(state_ptr, row_ptr, col, prob, cost=None if unit else cost)
+    model = MDP._wrap(
+        _core.semi_mdp(
+            world.to_mdp(slip)._core,
+            layout.dense,
+            layout.base,
+            used,
+            rs,
+            wo.exit_ptr,
+            wo.exit_cells,
+            wo.exit_probs,
+            wo.mean_steps,
+            expanded,
+            follows,
+        )
+    )
+    t1 = time.perf_counter()
     lex = lexicographic(model, target, avoid, None if unit else v0)
     t2 = time.perf_counter()
     _count(stats, lex.result, t2 - t1)
@@ -670,7 +615,8 @@ def solve_edge(
         at = wo.cell_base[sel] + per_cell[sel] * wo.cell_stride[sel]
         cell_policy[sel] = wo.action[at]
     if expanded.shape[0]:
-        cell_policy[expanded] = np.where(free, policy[layout.base :], follows).astype(np.int8)
+        chose = policy[layout.base :]
+        cell_policy[expanded] = np.where(follows < 0, chose, follows).astype(np.int8)
     sol = EdgeSolution(layout, values, lex.probability, cell_policy, csr, choice, n_pure == 0)
     if extra.shape[0]:
         act, _, _ = sol.lookahead(extra)

@@ -26,6 +26,7 @@ pub mod mdp;
 pub mod option_model;
 pub mod plan;
 pub mod product;
+pub mod smdp;
 pub mod stop;
 pub mod vi;
 
@@ -37,6 +38,7 @@ pub use mdp::{Mdp, Transitions};
 pub use option_model::{option_models, OptionError, OptionModel};
 pub use plan::{extract_plan, extract_plan_with_stop, Plan};
 pub use product::{build_product, Automaton, Product, DEFAULT_MAX_PRODUCT_STATES};
+pub use smdp::{semi_mdp, SemiMdpError, SemiMdpSpec};
 pub use stop::{collect_with_stop, Interrupted, POLL_EVERY};
 pub use vi::{
     solve, Init, Method, Objective, ObjectiveKind, Options, Order, Problem, Solution, Status,

@@ -40,7 +40,7 @@ fn state_mask<'a>(
     Ok(s)
 }
 
-fn slice<'a, T: numpy::Element>(
+pub(crate) fn slice<'a, T: numpy::Element>(
     py: Python<'_>,
     a: &'a PyReadonlyArray1<'_, T>,
     name: &str,
