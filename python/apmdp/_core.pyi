@@ -4,7 +4,7 @@ Every function that can run long releases the GIL and polls for Ctrl-C (raising
 ``KeyboardInterrupt``) through one helper of the binding (``rust/apmdp-py/src/interrupt.rs``).
 """
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import final
 
 import numpy as np
@@ -303,5 +303,8 @@ def semi_mdp(
     expanded: NDArray[np.int64],
     follows: NDArray[np.int8],
 ) -> Mdp: ...
+def slip_csr(
+    succ: NDArray[np.int32], alternatives: Sequence[Sequence[int]], slip: float
+) -> tuple[NDArray[np.int64], NDArray[np.int32], NDArray[np.float64]]: ...
 def _set_poll_hook(hook: Callable[[int], object] | None) -> None:
     """Test hook: ``hook(n)`` runs at every poll of the core (n = 1, 2, ... per call)."""

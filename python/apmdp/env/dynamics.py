@@ -1,8 +1,8 @@
 """Level-0 dynamics as flat arrays: successor table, CSR transitions, reachability.
 
-Functions over free-cell indices (numpy, and the Rust core for reachability);
-:class:`apmdp.env.world.World` calls them once and caches the results. No Python loop runs
-per cell.
+Functions over free-cell indices (numpy, and the Rust core for the slip model's rows and
+for reachability); :class:`apmdp.env.world.World` calls them once and caches the results.
+No Python loop runs per cell.
 """
 
 from __future__ import annotations
@@ -65,8 +65,10 @@ _SUCC_CHUNK = 1 << 18
 def transition_csr(succ: np.ndarray, slip: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Probabilistic transitions under the slip model, as CSR rows ``cell * 6 + action``.
 
-    Outcomes that land in the same cell are merged; zero-probability outcomes are dropped;
-    the column indices of a row are sorted.
+    One call into the Rust core (``slip_csr``): an action reaches its move with
+    probability ``1 - slip`` and each of its :data:`SLIP_ALTERNATIVES` with
+    ``slip / len(alternatives)``; outcomes that land in the same cell are merged,
+    zero-probability outcomes are dropped, the column indices of a row are sorted.
 
     Args:
         succ: int32 [n, 6], the deterministic successor table.
@@ -75,60 +77,10 @@ def transition_csr(succ: np.ndarray, slip: float) -> tuple[np.ndarray, np.ndarra
     Returns:
         ``(indptr int64 [6n+1], indices int32 [nnz], probs float64 [nnz])``.
     """
-    n = succ.shape[0]
-    rows = n * 6
-    if slip == 0.0:
-        return (
-            np.arange(rows + 1, dtype=np.int64),
-            np.ascontiguousarray(succ.reshape(-1), dtype=np.int32),
-            np.ones(rows, dtype=np.float64),
-        )
-    parts = [_slip_chunk(succ[lo : lo + _CHUNK], slip) for lo in range(0, n, _CHUNK)]
-    counts = np.concatenate([c for c, _, _ in parts])
-    indptr = np.zeros(rows + 1, dtype=np.int64)
-    np.cumsum(counts, out=indptr[1:])
-    indices = np.concatenate([t for _, t, _ in parts])
-    probs = np.concatenate([q for _, _, q in parts])
-    return indptr, indices, probs
+    from apmdp import _core
 
-
-_CHUNK = 1 << 18
-
-
-def _slip_chunk(succ: np.ndarray, slip: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Entries per row, successors and probabilities of the rows of some cells.
-
-    Every outcome of a row is encoded as ``target * 8 + position`` (position 0 = the
-    intended move, then the slips), so one sort per row orders the outcomes by target and
-    the probabilities follow from the positions.
-    """
-    n = succ.shape[0]
-    rows = n * 6
-    width = max(len(alts) for alts in SLIP_ALTERNATIVES) + 1
-    pad = np.iinfo(np.int64).max  # sorts last, dropped below
-    keys = np.full((n, 6, width), pad, dtype=np.int64)
-    prob_of = np.zeros((6, width), dtype=np.float64)
-    for a, alts in enumerate(SLIP_ALTERNATIVES):
-        keys[:, a, 0] = succ[:, a].astype(np.int64) * 8
-        prob_of[a, 0] = 1.0 - slip
-        for k, b in enumerate(alts, start=1):
-            keys[:, a, k] = succ[:, b].astype(np.int64) * 8 + k
-            prob_of[a, k] = slip / len(alts)
-    flat = np.sort(keys.reshape(rows, width), axis=1).reshape(-1)
-    valid = flat != pad
-    targets = flat >> 3
-    row_of = np.repeat(np.arange(rows, dtype=np.int64), width)
-    probs = np.where(valid, prob_of[row_of % 6, np.where(valid, flat & 7, 0)], 0.0)
-    starts_mask = valid.copy()
-    starts_mask[1:] &= (targets[1:] != targets[:-1]) | (row_of[1:] != row_of[:-1])
-    starts = np.flatnonzero(starts_mask)
-    sums = np.add.reduceat(probs, starts) if starts.size else probs[:0]
-    # reduceat sums up to the next start: padding adds 0, and rows end with padding or
-    # start a new group, so each sum is exactly its group's
-    keep = sums > 0.0
-    starts, sums = starts[keep], sums[keep]
-    counts = np.bincount(row_of[starts], minlength=rows)
-    return counts, targets[starts].astype(np.int32), sums
+    table = np.ascontiguousarray(succ, dtype=np.int32)
+    return _core.slip_csr(table, [list(alts) for alts in SLIP_ALTERNATIVES], float(slip))
 
 
 def reachable(succ: np.ndarray, start: int, *, mdp: MDP | None = None) -> np.ndarray:

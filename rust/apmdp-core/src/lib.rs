@@ -26,6 +26,7 @@ pub mod mdp;
 pub mod option_model;
 pub mod plan;
 pub mod product;
+pub mod slip;
 pub mod smdp;
 pub mod stop;
 pub mod vi;
@@ -38,6 +39,7 @@ pub use mdp::{Mdp, Transitions};
 pub use option_model::{option_models, OptionError, OptionModel};
 pub use plan::{extract_plan, extract_plan_with_stop, Plan};
 pub use product::{build_product, Automaton, Product, DEFAULT_MAX_PRODUCT_STATES};
+pub use slip::{slip_csr, SlipCsr, SlipError};
 pub use smdp::{semi_mdp, SemiMdpError, SemiMdpSpec};
 pub use stop::{collect_with_stop, Interrupted, POLL_EVERY};
 pub use vi::{

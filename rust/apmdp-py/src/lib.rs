@@ -11,6 +11,7 @@ mod interrupt;
 mod mdp;
 mod option_model;
 mod product;
+mod slip;
 mod smdp;
 mod solve;
 
@@ -31,6 +32,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(option_model::option_models, m)?)?;
     m.add_class::<option_model::PyOptionModel>()?;
     m.add_function(wrap_pyfunction!(smdp::semi_mdp, m)?)?;
+    m.add_function(wrap_pyfunction!(slip::slip_csr, m)?)?;
     let names = |kinds: &[apmdp_core::ObjectiveKind]| -> Vec<&'static str> {
         kinds.iter().map(|k| k.name()).collect()
     };
