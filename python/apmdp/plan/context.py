@@ -465,18 +465,11 @@ class PlanningContext:
         """The blocks of ``level`` reached from ``seeds`` through blocks of ``through``.
 
         ``seeds`` (bool per block) and every block of ``through`` connected to them in
-        the block graph by blocks of ``through``; O(edges) per step of the search.
+        the block graph by blocks of ``through``: one search in the core over the block
+        graph's MDP (its edges go both ways, so the blocks that reach a seed through
+        ``through`` blocks are those reached from one).
         """
-        g = self.hierarchy.graph(level)
-        a, b = g.edges[:, 0], g.edges[:, 1]  # both ways
-        reach = seeds.copy()
-        while True:
-            near = np.zeros_like(reach)
-            near[a[reach[b]]] = True
-            new = near & through & ~reach
-            if not new.any():
-                return reach
-            reach |= new
+        return self.block_mdp(level).backward_reachable(seeds, through)
 
     def reached_rooms(self, start: int, stay: Guard) -> np.ndarray:
         """Rooms holding every cell a level-0 solve from ``start`` moves on from.
