@@ -605,3 +605,11 @@ def test_core_semi_mdp_equals_a_row_by_row_assembly(e1: World) -> None:
     bad[0] = 6
     with pytest.raises(apmdp.errors.InvalidArgumentError, match=r"follows\[0\] is 6"):
         _core.semi_mdp(e1.to_mdp(slip)._core, dense, base, used, rs, *args[:-1], bad)
+    half = wo.exit_probs * 0.5
+    o = int(used[0])
+    with pytest.raises(
+        apmdp.errors.InvalidModelError, match=rf"option {o}'s exit probabilities sum to"
+    ):
+        _core.semi_mdp(
+            e1.to_mdp(slip)._core, dense, base, used, rs, args[0], args[1], half, *args[3:]
+        )

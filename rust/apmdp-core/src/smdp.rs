@@ -12,13 +12,14 @@
 //!   rows, or only the one it follows.
 //!
 //! A world state's successor `c` becomes the state `state_of[c]`; the entries keep the
-//! world's order (duplicates are not merged). [`semi_mdp`] builds this model and checks
-//! it as [`Mdp::from_csr`] does.
+//! world's order (duplicates are not merged; zero-probability exits are dropped).
+//! [`semi_mdp`] builds this model directly (the world's rows are valid already) and checks
+//! what it adds: the options' exits (probabilities in `[0, 1]` summing to 1 within
+//! [`ROW_SUM_TOL`]) and costs (finite).
 
 use thiserror::Error;
 
-use crate::error::ModelError;
-use crate::mdp::Mdp;
+use crate::mdp::{Mdp, Transitions, MAX_IDS, ROW_SUM_TOL};
 use crate::stop::{Interrupted, Poller};
 
 /// The semi-MDP's target state (a goal reached).
@@ -90,10 +91,42 @@ pub enum SemiMdpError {
         /// The value before.
         before: i64,
     },
-    /// The assembled model is not a valid MDP (an option's exit probabilities that do
-    /// not sum to 1, a bad cost).
-    #[error("the semi-MDP is not a valid MDP: {0}")]
-    Model(ModelError),
+    /// An option's exit probability is not a probability.
+    #[error("exit_probs[{index}] is {value} (option {option}), expected a number in [0, 1]")]
+    BadExit {
+        /// The option.
+        option: usize,
+        /// The position in `exit_probs`.
+        index: usize,
+        /// The value.
+        value: f64,
+    },
+    /// An option's exit probabilities do not sum to 1.
+    #[error("option {option}'s exit probabilities sum to {sum}, expected 1 (within 1e-9)")]
+    ExitSum {
+        /// The option.
+        option: usize,
+        /// Their sum.
+        sum: f64,
+    },
+    /// An option's cost is not a finite number.
+    #[error("mean_steps[{option}] is {value}, expected a finite number")]
+    BadCost {
+        /// The option.
+        option: usize,
+        /// The value.
+        value: f64,
+    },
+    /// The model would have more states, rows or entries than 32-bit ids hold.
+    #[error("the semi-MDP would have {value} {field}, more than {max}")]
+    TooLarge {
+        /// What.
+        field: &'static str,
+        /// How many.
+        value: usize,
+        /// The most.
+        max: usize,
+    },
     /// The caller's stop flag was raised.
     #[error("interrupted")]
     Interrupted,
@@ -240,55 +273,107 @@ pub fn semi_mdp(
             });
         }
     }
+    for &o in spec.options {
+        let o = o as usize;
+        let (lo, hi) = (spec.exit_ptr[o] as usize, spec.exit_ptr[o + 1] as usize);
+        let mut sum = 0.0;
+        for e in lo..hi {
+            let p = spec.exit_probs[e];
+            if !(0.0..=1.0).contains(&p) {
+                return Err(SemiMdpError::BadExit {
+                    option: o,
+                    index: e,
+                    value: p,
+                });
+            }
+            sum += p;
+        }
+        if (sum - 1.0).abs() > ROW_SUM_TOL {
+            return Err(SemiMdpError::ExitSum { option: o, sum });
+        }
+        let c = spec.mean_steps[o];
+        if !c.is_finite() {
+            return Err(SemiMdpError::BadCost {
+                option: o,
+                value: c,
+            });
+        }
+    }
+    if n_states > MAX_IDS {
+        return Err(SemiMdpError::TooLarge {
+            field: "states",
+            value: n_states,
+            max: MAX_IDS,
+        });
+    }
     let abstract_costs = spec.base > 2;
-    let mut state_ptr: Vec<i64> = Vec::with_capacity(n_states + 1);
-    let mut row_ptr: Vec<i64> = vec![0];
-    let mut col: Vec<i64> = Vec::new();
-    let mut prob: Vec<f64> = Vec::new();
-    let mut cost: Vec<f64> = Vec::new();
-    let end_row = |col: &mut Vec<i64>, row_ptr: &mut Vec<i64>, cost: &mut Vec<f64>, c| {
-        row_ptr.push(col.len() as i64);
+    // capacities: the options' rows and exits, the expanded states' rows (entries: an
+    // estimate, a world row has a handful)
+    let (mut n_rows, mut n_entries) = (spec.base + spec.options.len(), spec.base);
+    for &o in spec.options {
+        n_entries += (spec.exit_ptr[o as usize + 1] - spec.exit_ptr[o as usize]) as usize;
+    }
+    for (&c, &a) in spec.expanded.iter().zip(spec.follows) {
+        let rows = if a < 0 {
+            world.rows(c as usize).len()
+        } else {
+            1
+        };
+        n_rows += rows;
+        n_entries += 4 * rows;
+    }
+    let mut state_ptr: Vec<usize> = Vec::with_capacity(n_states + 1);
+    let mut row_ptr: Vec<usize> = Vec::with_capacity(n_rows + 1);
+    row_ptr.push(0);
+    let mut col: Vec<u32> = Vec::with_capacity(n_entries);
+    let mut prob: Vec<f64> = Vec::with_capacity(n_entries);
+    let mut cost: Vec<f64> = Vec::with_capacity(if abstract_costs { n_rows } else { 0 });
+    let end_row = |col: &mut Vec<u32>, row_ptr: &mut Vec<usize>, cost: &mut Vec<f64>, c| {
+        row_ptr.push(col.len());
         if abstract_costs {
             cost.push(c);
         }
     };
     // the target and the failure: a self-loop each
     for s in [TARGET, FAILURE] {
-        state_ptr.push((row_ptr.len() - 1) as i64);
-        col.push(s as i64);
+        state_ptr.push(row_ptr.len() - 1);
+        col.push(s as u32);
         prob.push(1.0);
         end_row(&mut col, &mut row_ptr, &mut cost, 1.0);
     }
     // abstract states: their options, or one row to the failure
     let mut k = 0;
     for s in 2..spec.base {
-        state_ptr.push((row_ptr.len() - 1) as i64);
+        state_ptr.push(row_ptr.len() - 1);
         let before = k;
         while k < spec.options.len() && spec.option_state[k] as usize == s {
             let o = spec.options[k] as usize;
             let (lo, hi) = (spec.exit_ptr[o] as usize, spec.exit_ptr[o + 1] as usize);
             poll.tick(hi - lo + 1)?;
             for e in lo..hi {
-                let c = spec.exit_cells[e];
-                col.push(if c < 0 {
-                    FAILURE as i64
-                } else {
-                    spec.state_of[c as usize] as i64
-                });
-                prob.push(spec.exit_probs[e]);
+                let p = spec.exit_probs[e];
+                if p > 0.0 {
+                    let c = spec.exit_cells[e];
+                    col.push(if c < 0 {
+                        FAILURE as u32
+                    } else {
+                        spec.state_of[c as usize] as u32
+                    });
+                    prob.push(p);
+                }
             }
             end_row(&mut col, &mut row_ptr, &mut cost, spec.mean_steps[o]);
             k += 1;
         }
         if k == before {
-            col.push(FAILURE as i64);
+            col.push(FAILURE as u32);
             prob.push(1.0);
             end_row(&mut col, &mut row_ptr, &mut cost, 1.0);
         }
     }
     // expanded world states: all their rows, or the one they follow
     for (&c, &a) in spec.expanded.iter().zip(spec.follows) {
-        state_ptr.push((row_ptr.len() - 1) as i64);
+        state_ptr.push(row_ptr.len() - 1);
         let rows = world.rows(c as usize);
         let rows = if a < 0 {
             rows
@@ -297,19 +382,34 @@ pub fn semi_mdp(
         };
         for r in rows {
             world.for_each_successor(r, |t, p| {
-                col.push(spec.state_of[t] as i64);
+                col.push(spec.state_of[t] as u32);
                 prob.push(p);
             });
             poll.tick(8)?;
             end_row(&mut col, &mut row_ptr, &mut cost, 1.0);
         }
     }
-    state_ptr.push((row_ptr.len() - 1) as i64);
-    let cost = abstract_costs.then_some(cost.as_slice());
-    Mdp::from_csr_with_stop(&state_ptr, &row_ptr, &col, &prob, cost, stop).map_err(|e| match e {
-        ModelError::Interrupted => SemiMdpError::Interrupted,
-        other => SemiMdpError::Model(other),
-    })
+    state_ptr.push(row_ptr.len() - 1);
+    for (field, value) in [("rows", row_ptr.len() - 1), ("entries", col.len())] {
+        if value > MAX_IDS {
+            return Err(SemiMdpError::TooLarge {
+                field,
+                value,
+                max: MAX_IDS,
+            });
+        }
+    }
+    let trans = Transitions::Sparse {
+        state_ptr,
+        row_ptr,
+        col,
+        prob,
+    };
+    Ok(Mdp::from_parts(
+        n_states,
+        trans,
+        abstract_costs.then_some(cost),
+    ))
 }
 
 #[cfg(test)]
@@ -455,9 +555,29 @@ mod tests {
             ..base_spec(&[2, 1, 0])
         };
         let e = semi_mdp(&world, &bad_sum, &|| false).unwrap_err();
-        assert!(e
-            .to_string()
-            .starts_with("the semi-MDP is not a valid MDP: row 2"));
+        assert_eq!(
+            e.to_string(),
+            "option 0's exit probabilities sum to 0.5, expected 1 (within 1e-9)"
+        );
+        let bad_prob = SemiMdpSpec {
+            exit_probs: &[1.5],
+            ..bad_sum
+        };
+        let e = semi_mdp(&world, &bad_prob, &|| false).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "exit_probs[0] is 1.5 (option 0), expected a number in [0, 1]"
+        );
+        let bad_cost = SemiMdpSpec {
+            exit_probs: &[1.0],
+            mean_steps: &[f64::INFINITY],
+            ..bad_sum
+        };
+        let e = semi_mdp(&world, &bad_cost, &|| false).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "mean_steps[0] is inf, expected a finite number"
+        );
     }
 
     #[test]

@@ -9,7 +9,7 @@ use pyo3::prelude::*;
 
 use apmdp_core::{SemiMdpError, SemiMdpSpec};
 
-use crate::errors::{argument_error, model_error};
+use crate::errors::{apmdp_error, argument_error};
 use crate::interrupt::detached;
 use crate::mdp::{slice, PyMdp};
 
@@ -49,7 +49,9 @@ pub fn semi_mdp(
     let core = &world.inner;
     let m = detached(py, |stop| apmdp_core::semi_mdp(core, &spec, stop))?.map_err(|e| match e {
         SemiMdpError::Interrupted => PyKeyboardInterrupt::new_err(e.to_string()),
-        SemiMdpError::Model(m) => model_error(py, m),
+        SemiMdpError::BadExit { .. }
+        | SemiMdpError::ExitSum { .. }
+        | SemiMdpError::BadCost { .. } => apmdp_error(py, "InvalidModelError", e.to_string()),
         other => argument_error(py, other.to_string()),
     })?;
     Ok(PyMdp { inner: Arc::new(m) })
