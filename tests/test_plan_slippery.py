@@ -493,6 +493,34 @@ def test_an_unavoidable_risk_is_reported() -> None:
     assert a.success_probability >= p.success_probability - 1e-9
 
 
+def handoff_world() -> World:
+    # Two rooms; the task's "a" has two cells: (2,3,1) open, (8,3,1) boxed in by "b". A slip
+    # on the way to the open one may end the first edge at the boxed one, from where
+    # "!b U goal" cannot be completed.
+    rooms = np.ones((9, 5, 1), dtype=np.int64)
+    rooms[4:, :, 0] = 2
+    places = {
+        "a": {"cells": [(2, 3, 1), (8, 3, 1)]},
+        "b": {"cells": [(7, 3, 1), (9, 3, 1), (8, 2, 1), (8, 4, 1)]},
+        "goal": {"cells": [(5, 1, 1)]},
+    }
+    return World(rooms, [1], start=(5, 3, 1), places=places, name="handoff")
+
+
+@pytest.mark.parametrize("method", ["apmdp", "apmdp-level0"])
+def test_never_less_safe_than_pmdp_where_goal_cells_differ(method: str) -> None:
+    world = handoff_world()
+    text = "F (a & (!b U goal))"
+    p = apmdp.plan(world, text, method="pmdp", slip=0.3)
+    a = apmdp.plan(world, text, method=method, slip=0.3)
+    assert p.success_probability == 1.0 and p.expected_steps is not None
+    assert a.solved and a.success_probability == 1.0 and a.expected_steps is not None
+    assert a.expected_steps == pytest.approx(p.expected_steps, rel=1e-6)
+    assert missing_actions(world, a, 0.3) == []
+    assert a.stats.note.count("probability") <= 1
+    assert a.stats.seconds.get("evaluate", 0.0) > 0
+
+
 def test_options_are_kept_per_world_and_slip(e2: World) -> None:
     ctx = context_of(e2)
     first = apmdp.plan(e2, "F cell_18_16_5", slip=0.15)

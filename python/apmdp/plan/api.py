@@ -174,10 +174,9 @@ def plan(
     stats.sizes["letters"] = int(built.delta.shape[1])
     settings = SolverSettings(objective=options.objective, max_plan_steps=options.max_plan_steps)
     result = _plan(world, planned, start_index, start_cell, settings, stats, options)
-    semi = stats.note == SEMI_MDP_NOTE
     if options.slip > 0 and result.status is PlanStatus.SOLVED and result.policy is not None:
         _evaluate_result(world, planned, start_index, options.slip, result)
-        if semi and result.success_probability != 1.0:
+        if options.method is not Method.PMDP and result.success_probability != 1.0:
             result = _safer(world, planned, start_index, start_cell, settings, options, result)
     result.task = built  # the caller's Task, not the started copy planned from start_state
     stats.length = result.length
@@ -198,60 +197,86 @@ def _safer(
     options: PlanOptions,
     result: PlanResult,
 ) -> PlanResult:
-    """Safety first: a semi-MDP policy that may fail is compared with the level-0 route's.
+    """Safety net: an AP-MDP policy that may fail is compared with P-MDP's.
 
-    The level-0 route (today's AP-MDP on the slippery world, with its P-MDP fallback) is
-    planned and evaluated exactly; the policy with the higher success probability (then
-    fewer expected steps) is returned. Both attempts' work is counted in the stats.
+    P-MDP (the complete route, :func:`apmdp.plan.pmdp.plan_pmdp`) maximises the
+    probability of completing the task first, so where AP-MDP's policy completes it with
+    a probability below 1, P-MDP is planned and its policy evaluated exactly; the policy
+    with the higher success probability (then fewer expected steps) is returned, and
+    ``stats.fallbacks`` says which. The comparison decides the plan, so its evaluation is
+    planning work, timed as ``stats.seconds["safety"]`` (not ``"evaluate"``, the
+    reporting of the returned policy); P-MDP's build and solve count as usual.
     """
     stats = result.stats
-    level0 = replace(options, method=Method.APMDP_LEVEL0)
-    note = stats.note
-    alt = _plan(world, task, start, start_cell, settings, stats, level0)
+    note, evaluated = stats.note, stats.sizes.get("evaluated_states", 0)
+    alt = _plan(
+        world, task, start, start_cell, settings, stats, replace(options, method=Method.PMDP)
+    )
     stats.note = note
+    p_old = result.success_probability or 0.0
     if alt.status is not PlanStatus.SOLVED or alt.policy is None:
+        stats.fallbacks.append(
+            f"the AP-MDP policy completes the task with probability "
+            f"{format_probability(p_old)}; P-MDP found no plan: the AP-MDP policy kept"
+        )
         return result
-    _evaluate_result(world, task, start, options.slip, alt)
-    p_new, p_old = alt.success_probability or 0.0, result.success_probability or 0.0
+    _evaluate_result(world, task, start, options.slip, alt, phase="safety")
+    p_new = alt.success_probability or 0.0
     better = p_new > p_old or (
         p_new == p_old == 1.0 and (alt.expected_steps or 0.0) < (result.expected_steps or 0.0)
     )
     if not better:
+        stats.sizes["evaluated_states"] = evaluated
         stats.fallbacks.append(
-            "level-0 route compared (the semi-MDP policy may fail): the semi-MDP policy kept"
+            f"the AP-MDP policy completes the task with probability "
+            f"{format_probability(p_old)}, P-MDP's {format_probability(p_new)}: "
+            "the AP-MDP policy kept"
         )
         return result
     stats.fallbacks.append(
-        f"the semi-MDP policy completes the task with probability "
-        f"{format_probability(p_old)}: the level-0 route's ({format_probability(p_new)}) kept"
+        f"the AP-MDP policy completes the task with probability "
+        f"{format_probability(p_old)}: P-MDP's policy ({format_probability(p_new)}) kept"
     )
-    stats.note = "slippery world: every AP-MDP sub-problem solved at level 0"
+    stats.note = "slippery world: P-MDP's policy (safer than AP-MDP's)"
     if alt.success_probability != 1.0:
-        p = format_probability(p_new)
-        stats.note += f"; the policy completes the task with probability {p} < 1"
+        stats.note += f"; {_risk(p_new)}"
     return alt
 
 
-def _evaluate_result(world: World, task: Task, start: int, slip: float, result: PlanResult) -> None:
-    """Evaluate a slippery plan's policy exactly and report what it achieves.
+def _risk(probability: float) -> str:
+    """The note's words for a policy that completes the task with ``probability`` < 1."""
+    return f"the policy completes the task with probability {format_probability(probability)} < 1"
+
+
+def _evaluate_result(
+    world: World,
+    task: Task,
+    start: int,
+    slip: float,
+    result: PlanResult,
+    *,
+    phase: str = "evaluate",
+) -> None:
+    """Evaluate a slippery plan's policy exactly and record what it achieves.
 
     ``result.expected_steps`` becomes the policy's evaluated expected number of moves
     (``None`` when it completes the task with probability below 1) and
     ``result.success_probability`` its probability of completing the task; below 1,
     ``stats.note`` says so (the status stays solved: the policy is returned, not called
-    safe). Timed in ``stats.seconds["evaluate"]``; its solves are not planning work and
-    are not counted in the stats' backups or solves.
+    safe), except in the ``"safety"`` phase (:func:`_safer` words the note). Timed in
+    ``stats.seconds[phase]``: ``"evaluate"`` (reporting the returned policy) or
+    ``"safety"`` (a comparison that decides the plan); its solves are not counted in the
+    stats' backups or solves.
     """
     stats = result.stats
     t0 = time.perf_counter()
     value = evaluate_from_index(world, task, result.policy or {}, start, slip)
-    stats.add_time("evaluate", time.perf_counter() - t0)
+    stats.add_time(phase, time.perf_counter() - t0)
     stats.sizes["evaluated_states"] = value.chain_states
     result.success_probability = value.success_probability
     result.expected_steps = value.expected_steps
-    if not value.safe:
-        p = format_probability(value.success_probability)
-        risky = f"the policy completes the task with probability {p} < 1"
+    if not value.safe and phase == "evaluate":
+        risky = _risk(value.success_probability)
         stats.note = f"{stats.note}; {risky}" if stats.note else risky
 
 

@@ -82,9 +82,11 @@ class PlanStats:
         seconds: wall-clock seconds per phase: ``automaton`` (parse and planning
             automaton), ``build`` (products, abstract MDPs), ``solve`` (value iteration),
             ``extract`` (plans from policies), ``evaluate`` (slippery worlds: the exact
-            evaluation of the returned policy), ``check`` and ``total``; ``apmdp plan`` on an
-            English command puts ``load_model`` and ``translate`` (the language model's
-            loading and the command's translation) first.
+            evaluation of the returned policy; reporting, not planning), ``safety``
+            (AP-MDP on a slippery world, when its policy may fail: the exact evaluation of
+            P-MDP's policy it is compared with; planning work), ``check`` and ``total``;
+            ``apmdp plan`` on an English command puts ``load_model`` and ``translate``
+            (the language model's loading and the command's translation) first.
         backups: Bellman updates of single states, summed over every solve.
         backups_paper: the reference's count, sweeps x reachable states, summed likewise.
         solves: number of value iterations run.
