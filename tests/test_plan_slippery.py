@@ -297,6 +297,17 @@ def test_never_less_safe_and_close_to_the_optimum_on_e2(e2: World) -> None:
     assert float(np.median(gaps)) <= 0.05 and max(gaps) <= 0.15
 
 
+def test_the_path_is_chosen_on_refined_values(e2: World) -> None:
+    # Unrefined, the rooms' averaged values rank path [0, 2, 4, 7] first (38.91 vs 40.52);
+    # refined, [0, 1, 4, 7] is the shorter (before: 37.87 vs P-MDP's 32.62, a 16 % gap).
+    text = "F room_5 & F room_10 & F room_20"
+    p = apmdp.plan(e2, text, method="pmdp", slip=SLIP)
+    a = apmdp.plan(e2, text, slip=SLIP)
+    assert p.expected_steps is not None and a.expected_steps is not None
+    assert SEMI_MDP in a.stats.note and a.success_probability == 1.0
+    assert p.expected_steps * (1 - 1e-6) <= a.expected_steps <= p.expected_steps * 1.05
+
+
 def cell_rooms_world(width: int, height: int) -> World:
     """A flat world in which every cell is its own room (an option is then exact)."""
     rooms = np.arange(1, width * height + 1, dtype=np.int64).reshape(width, height, 1)

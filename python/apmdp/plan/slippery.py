@@ -77,6 +77,13 @@ EXACT_CELLS = 1024
 SOLVE_TOL = 1e-5
 #: Action ids of the worlds' moves.
 N_ACTIONS = 6
+#: The automaton paths whose unrefined estimate is within this fraction of the best one's
+#: are refined, and the best refined one wins (the rooms' averaged values can rank two
+#: paths wrongly: E2 slip 0.1, "F room_5 & F room_10 & F room_20", 38.91 vs 40.52
+#: unrefined, 37.87 vs 32.62 exactly).
+REFINE_MARGIN = 0.15
+#: At most this many paths are refined (the best estimates first).
+REFINE_PATHS = 4
 
 
 # ---------------------------------------------------------------------- option models
@@ -766,10 +773,11 @@ def plan_slippery(
 
     Every simple automaton path from the start's state is followed edge by edge, each edge
     a semi-MDP solved from the cell where the previous one nominally ended (its room
-    expanded); the path with the fewest expected steps wins. Its edges give the policy of
-    their source states; every other automaton state reachable from the start (a slip can
-    move the automaton off the path) gets the policy of the first edge of its shortest
-    path to acceptance.
+    expanded); the paths within ``REFINE_MARGIN`` of the fewest expected steps (at most
+    ``REFINE_PATHS``) are refined, and the refined one with the fewest wins. Its edges give
+    the policy of their source states; every other automaton state reachable from the
+    start (a slip can move the automaton off the path) gets the policy of the first edge
+    of its shortest path to acceptance.
 
     Args:
         ctx: the world's planning context.
@@ -907,7 +915,7 @@ def plan_slippery(
             h = walked.cells[-1]
         return Followed(total, sols, length, None)
 
-    best: tuple[Followed, tuple[int, ...]] | None = None
+    finite: list[tuple[Followed, tuple[int, ...]]] = []
     for path in found.paths:
         got = follow(path, False)
         failed = got.failed
@@ -922,16 +930,27 @@ def plan_slippery(
                 failed,
             )
         )
-        if failed is None and (best is None or got.total < best[0].total):
-            best = (got, path)
-    if best is None:
+        if failed is None:
+            finite.append((got, path))
+    if not finite:
         return None
-    chosen, path = best
+    finite.sort(key=lambda item: item[0].total)
+    chosen, path = finite[0]
     if refine:
-        # the chosen path again, every edge refined around its nominal route
-        again = follow(path, True)
-        if again.failed is None:
-            chosen = again
+        # the best few paths again, every edge refined around its nominal route; the
+        # best refined one wins
+        bound = chosen.total * (1 + REFINE_MARGIN)
+        best: tuple[Followed, tuple[int, ...]] | None = None
+        for got, candidate in finite[:REFINE_PATHS]:
+            if got.total > bound:
+                break
+            again = follow(candidate, True)
+            if again.failed is not None:
+                again = got
+            if best is None or again.total < best[0].total:
+                best = (again, candidate)
+        if best is not None:
+            chosen, path = best
     total, sols = chosen.total, chosen.sols
     policy: dict[int, NDArray[np.int8]] = {}
     for (q, _), sol in zip(pairwise(path), sols, strict=True):
