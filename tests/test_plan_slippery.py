@@ -12,6 +12,7 @@ from apmdp import _core, worlds
 from apmdp.bench.tasks import generate_tasks
 from apmdp.env.world import World
 from apmdp.mdp import MDP
+from apmdp.plan.api import EXACT_EDGES_NOTE, SEMI_MDP_NOTE
 from apmdp.plan.apmdp import edge_guards_of
 from apmdp.plan.context import context_of
 from apmdp.plan.evaluate import evaluate_from_index
@@ -21,6 +22,15 @@ from apmdp.plan.task import Task
 
 SLIP = 0.1
 SEMI_MDP = "semi-MDPs over room options"
+
+
+def on_semi_mdp_route(res: PlanResult) -> bool:
+    """The plan came from the edges' semi-MDPs, and its note and levels agree on whether
+    some room stayed abstract (level 1) or every room was expanded (level 0)."""
+    abstract = res.stats.levels_used.get("1", 0) >= 1
+    if abstract:
+        return res.stats.note.startswith(SEMI_MDP_NOTE)
+    return res.stats.note.startswith(EXACT_EDGES_NOTE) and res.stats.levels_used.get("0", 0) >= 1
 
 
 @pytest.fixture(scope="module")
@@ -269,8 +279,7 @@ CASES = [
 def test_the_policy_acts_wherever_its_chain_goes(name: str, text: str) -> None:
     world = worlds.get(name)
     res = apmdp.plan(world, text, slip=SLIP)
-    assert res.solved and SEMI_MDP in res.stats.note and not res.stats.fallbacks
-    assert res.stats.levels_used.get("1", 0) >= 1
+    assert res.solved and on_semi_mdp_route(res) and not res.stats.fallbacks
     assert res.check is not None and res.check.ok and res.check.holds
     assert missing_actions(world, res, SLIP) == []
     assert res.success_probability == 1.0 and res.expected_steps is not None
@@ -304,8 +313,44 @@ def test_the_path_is_chosen_on_refined_values(e2: World) -> None:
     p = apmdp.plan(e2, text, method="pmdp", slip=SLIP)
     a = apmdp.plan(e2, text, slip=SLIP)
     assert p.expected_steps is not None and a.expected_steps is not None
-    assert SEMI_MDP in a.stats.note and a.success_probability == 1.0
+    assert on_semi_mdp_route(a) and a.success_probability == 1.0
     assert p.expected_steps * (1 - 1e-6) <= a.expected_steps <= p.expected_steps * 1.05
+
+
+def test_levels_and_note_say_what_was_abstracted(e1: World, e2: World) -> None:
+    # e1's first edge reaches at most EXACT_CELLS cells: every room expanded, level 0 (the
+    # note said "room options (level 1)" and levels_used {"1": 1} before)
+    small = apmdp.plan(e1, "F room_9", slip=SLIP)
+    assert small.stats.levels_used == {"0": 1}
+    assert small.stats.note == EXACT_EDGES_NOTE
+    big = apmdp.plan(e2, "F room_30", slip=SLIP)
+    assert big.stats.levels_used.get("1", 0) >= 1 and big.stats.note == SEMI_MDP_NOTE
+    # options_reused: none while this call builds the options; the used ones after
+    built = big.stats.sizes.get("options_built", 0)
+    assert built == 0 or big.stats.sizes["options_reused"] == 0
+    again = apmdp.plan(e2, "F room_30", slip=SLIP)
+    assert again.stats.sizes["options_built"] == 0 and again.stats.sizes["options_reused"] > 0
+
+
+def test_a_cycling_walk_is_not_reported_as_no_semi_mdp_plan() -> None:
+    # REVIEW2 F1: six 5x5 rooms, seven single-cell pits, two walls. The edge's semi-MDP
+    # completes the task with probability 1 (53.28 steps, P-MDP's optimum) but its nominal
+    # walk cycles beside a pit (a "wait for the slip" policy): the fallback says so (it
+    # said that no semi-MDP completes the task).
+    rooms = np.zeros((15, 10, 1), dtype=np.int64)
+    for i in range(3):
+        for j in range(2):
+            rooms[i * 5 : (i + 1) * 5, j * 5 : (j + 1) * 5, 0] = 1 + i * 2 + j
+    pits = [(7, 8), (2, 9), (6, 9), (0, 7), (7, 6), (8, 4), (4, 6)]
+    for t, (x, y) in enumerate(pits):
+        rooms[x, y, 0] = 7 + t
+    rooms[9, 2, 0] = rooms[10, 5, 0] = 0
+    places = {"goal": {"cells": [(4, 8, 1)]}, "pit": {"rooms": list(range(7, 14))}}
+    world = World(rooms, [1], start=(1, 1, 1), places=places, name="cycling")
+    res = apmdp.plan(world, "F goal & G !pit", slip=SLIP)
+    p = apmdp.plan(world, "F goal & G !pit", method="pmdp", slip=SLIP)
+    assert res.success_probability == p.success_probability == 1.0
+    assert len(res.stats.fallbacks) == 1 and "closes a cycle" in res.stats.fallbacks[0]
 
 
 def cell_rooms_world(width: int, height: int) -> World:
@@ -475,7 +520,7 @@ def test_a_slip_into_a_forbidden_room_is_planned_around() -> None:
     p = apmdp.plan(world, text, method="pmdp", slip=SLIP)
     a = apmdp.plan(world, text, slip=SLIP)
     assert p.success_probability == 1.0 and a.success_probability == 1.0
-    assert SEMI_MDP in a.stats.note and not a.stats.fallbacks
+    assert on_semi_mdp_route(a) and not a.stats.fallbacks
     assert a.expected_steps == pytest.approx(p.expected_steps, rel=1e-6)
     assert missing_actions(world, a, SLIP) == []
 

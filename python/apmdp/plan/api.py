@@ -377,12 +377,9 @@ def _plan(
         found = plan_pmdp(world_mdp(), data, start, solver, stats)
     elif _semi_mdp(options):
         stats.note = SEMI_MDP_NOTE
-        found = _plan_slippery(world, data, start, slip, stats, options)
-        if found is None:
-            stats.fallbacks.append(
-                "no automaton path's semi-MDPs complete the task with probability 1 from "
-                "the start: level-0 route"
-            )
+        found = _plan_slippery(world, data, start, slip, stats, options)  # None: says why
+        if found is not None and not stats.levels_used.get("1"):
+            stats.note = EXACT_EDGES_NOTE
     if found is None and options.method is not Method.PMDP:
         rule = LevelRule.LEVEL0 if _semi_mdp(options) else options.effective_level_rule
         if slip > 0:
@@ -452,6 +449,10 @@ def _plan(
 
 #: ``stats.note`` of a plan whose edges were solved as semi-MDPs.
 SEMI_MDP_NOTE = "slippery world: AP-MDP's edges solved as semi-MDPs over room options (level 1)"
+#: ``stats.note`` of a semi-MDP plan none of whose edges kept a room abstract.
+EXACT_EDGES_NOTE = (
+    "slippery world: AP-MDP's edges solved on their cells, every room expanded (level 0)"
+)
 
 
 def _semi_mdp(options: PlanOptions) -> bool:

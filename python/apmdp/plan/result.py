@@ -98,14 +98,16 @@ class PlanStats:
             slippery worlds, ``evaluated_states`` (the product states the returned
             policy's Markov chain reaches from the start); AP-MDP on a slippery world:
             ``abstract_states`` (summed over its edges' semi-MDPs), ``options_built`` (room
-            options whose models this call built) and ``options_reused`` (taken from the
-            planning context).
+            options whose models this call built) and ``options_reused`` (the options
+            its semi-MDPs' abstract rooms use, summed over the edges, when the call built
+            none: taken from the planning context).
         paths: the automaton paths AP-MDP tried, with their outcome.
         paths_total: number of simple paths enumerated (before the bound).
         paths_truncated: whether the path bound cut the enumeration.
         fallbacks: the completeness fallbacks taken, as readable strings.
         levels_used: count of sub-problems solved at each level (keys are levels as str;
-            AP-MDP's semi-MDP edge solves on a slippery world count at level 1).
+            AP-MDP's semi-MDP edge solves on a slippery world count at level 1, or at
+            level 0 when every room was expanded into its cells).
         memo_hits: sub-problems answered from the memo.
         abstract_plans: every abstract plan solved (memo misses only), as
             ``{"level": L, "blocks": [block index, ...]}`` (indices into the world's rooms

@@ -509,7 +509,6 @@ def solve_edge(
             pure[:] = False
     if start_room is not None and pure[start_room]:
         pure[start_room], expand[start_room] = False, True
-    candidates = np.flatnonzero(pure)
     wo, n_built = ctx.world_options(slip)
     # the candidates' options
     cand = np.flatnonzero(pure[wo.room])
@@ -630,9 +629,10 @@ def solve_edge(
         cell_policy[extra] = act
     stats.sizes["abstract_states"] = stats.sizes.get("abstract_states", 0) + n_states
     stats.sizes["options_built"] = stats.sizes.get("options_built", 0) + n_built
-    reused = int(g.degree[candidates].sum()) - min(n_built, int(g.degree[candidates].sum()))
+    # the options this semi-MDP uses (its abstract rooms'), when the plan built none
+    reused = 0 if stats.sizes["options_built"] else int(g.degree[pure_rooms].sum())
     stats.sizes["options_reused"] = stats.sizes.get("options_reused", 0) + reused
-    stats.add_level(1)
+    stats.add_level(0 if n_pure == 0 else 1)  # level 0: every room expanded (exact)
     # the options' build time is the context's (counted by the planner from build_seconds)
     own = (time.perf_counter() - t0) - (t2 - t1) - (ctx.build_seconds - built_before)
     stats.add_time("build", own)
@@ -727,13 +727,15 @@ class Followed(NamedTuple):
     """An automaton path followed edge by edge.
 
     Attributes: the semi-MDPs' expected steps summed, the edges' solutions, the nominal
-    length and the edge that failed (``None``: none).
+    length, the edge that failed (``None``: none) and whether it failed only because its
+    nominal walk closed a cycle (its semi-MDP completes it with probability 1).
     """
 
     total: float
     sols: list[EdgeSolution]
     length: int
     failed: int | None
+    cycled: bool = False
 
 
 @dataclass(frozen=True)
@@ -793,8 +795,9 @@ def plan_slippery(
 
     Returns:
         The plan, or ``None`` when no path's semi-MDPs complete it with probability 1 from
-        the start, or the policy's nominal execution does not reach acceptance (the
-        caller falls back to the level-0 route).
+        the start (or only by a nominal walk that cycles), or the policy's nominal
+        execution does not reach acceptance (the caller falls back to the level-0 route;
+        ``stats.fallbacks`` says which).
     """
     delta = task.delta
     q_init = task.q_after(start)
@@ -908,7 +911,7 @@ def plan_slippery(
                 if better is not None:
                     sol, value, walked = better
             if not (np.isfinite(value) and walked.reached):
-                return Followed(total, sols, length, i)
+                return Followed(total, sols, length, i, bool(np.isfinite(value)))
             total += value
             sols.append(sol)
             length += len(walked.actions)
@@ -916,8 +919,10 @@ def plan_slippery(
         return Followed(total, sols, length, None)
 
     finite: list[tuple[Followed, tuple[int, ...]]] = []
+    cycled = False
     for path in found.paths:
         got = follow(path, False)
+        cycled |= got.cycled
         failed = got.failed
         length = got.length
         status = PathStatus.SOLVED if failed is None else PathStatus.FAILED
@@ -933,6 +938,13 @@ def plan_slippery(
         if failed is None:
             finite.append((got, path))
     if not finite:
+        stats.fallbacks.append(
+            "no automaton path's semi-MDPs complete the task with probability 1 from the "
+            "start but by a nominal walk that closes a cycle (no hand-off cell): level-0 route"
+            if cycled
+            else "no automaton path's semi-MDPs complete the task with probability 1 from "
+            "the start: level-0 route"
+        )
         return None
     finite.sort(key=lambda item: item[0].total)
     chosen, path = finite[0]
@@ -951,6 +963,9 @@ def plan_slippery(
                 best = (again, candidate)
         if best is not None:
             chosen, path = best
+        for outcome in stats.paths:
+            if tuple(outcome.states) == path and outcome.outcome is PathStatus.SOLVED:
+                outcome.length = chosen.length  # the refined walk's, the plan's
     total, sols = chosen.total, chosen.sols
     policy: dict[int, NDArray[np.int8]] = {}
     for (q, _), sol in zip(pairwise(path), sols, strict=True):
