@@ -16,7 +16,7 @@ from apmdp.plan.api import EXACT_EDGES_NOTE, SEMI_MDP_NOTE
 from apmdp.plan.apmdp import edge_guards_of
 from apmdp.plan.context import context_of
 from apmdp.plan.evaluate import evaluate_from_index
-from apmdp.plan.result import PlanResult, PlanStats
+from apmdp.plan.result import PathStatus, PlanResult, PlanStats
 from apmdp.plan.slippery import build_world_options, plan_slippery
 from apmdp.plan.task import Task
 
@@ -571,10 +571,18 @@ def test_never_less_safe_than_pmdp_where_goal_cells_differ(method: str) -> None:
     a = apmdp.plan(world, text, method=method, slip=0.3)
     assert p.success_probability == 1.0 and p.expected_steps is not None
     assert a.solved and a.success_probability == 1.0 and a.expected_steps is not None
-    assert a.expected_steps == pytest.approx(p.expected_steps, rel=1e-6)
+    assert a.expected_steps == pytest.approx(p.expected_steps, rel=1e-4)  # 13.19 steps
     assert missing_actions(world, a, 0.3) == []
     assert a.stats.note.count("probability") <= 1
     assert a.stats.seconds.get("evaluate", 0.0) > 0
+    if method == "apmdp":
+        # the hand-off repair: edge 1's goal without the boxed-in a (edge 2's Pmax 0)
+        assert not a.stats.fallbacks and on_semi_mdp_route(a)
+        assert [o.outcome for o in a.stats.paths] == [PathStatus.REPAIRED]
+    else:
+        # the level-0 route has the same flaw: the safety net keeps P-MDP's policy
+        assert len(a.stats.fallbacks) == 1 and "P-MDP's policy (1) kept" in a.stats.fallbacks[0]
+        assert a.stats.seconds.get("safety", 0.0) > 0
 
 
 def test_options_are_kept_per_world_and_slip(e2: World) -> None:

@@ -50,7 +50,7 @@ from apmdp import _core
 from apmdp.env.world import World
 from apmdp.mdp import MDP
 from apmdp.plan.decompose import simple_paths
-from apmdp.plan.guards import Guard, LetterGuard
+from apmdp.plan.guards import Guard, LetterGuard, MaskGuard
 from apmdp.plan.letters import CellLetters
 from apmdp.plan.result import PathOutcome, PathStatus, PlanStats
 from apmdp.plan.task import Task
@@ -421,6 +421,16 @@ class EdgeSolution:
         val = np.where(none, np.inf, key[np.arange(n), act])
         return action, val, np.where(none, 0.0, best_p)
 
+    def prob_at(self, cells: NDArray[np.int64]) -> NDArray[np.float64]:
+        """The maximal probability of completing the edge from each of ``cells`` (read)."""
+        p = np.zeros(cells.shape[0], dtype=np.float64)
+        stay = self.layout.stay.at(cells)
+        if stay.any():
+            p[stay] = self.prob[self.layout.state_of(cells[stay])]
+        if not stay.all():
+            p[~stay] = self.lookahead(cells[~stay])[2]
+        return p
+
     def value_at(self, cell: int) -> tuple[float, float]:
         """``(expected steps, probability)`` of the edge from ``cell`` (already read)."""
         c = np.array([cell], dtype=np.int64)
@@ -727,8 +737,9 @@ class Followed(NamedTuple):
     """An automaton path followed edge by edge.
 
     Attributes: the semi-MDPs' expected steps summed, the edges' solutions, the nominal
-    length, the edge that failed (``None``: none) and whether it failed only because its
-    nominal walk closed a cycle (its semi-MDP completes it with probability 1).
+    length, the edge that failed (``None``: none), whether it failed only because its
+    nominal walk closed a cycle (its semi-MDP completes it with probability 1) and whether
+    some edge's goal was narrowed (the hand-off repair).
     """
 
     total: float
@@ -736,6 +747,7 @@ class Followed(NamedTuple):
     length: int
     failed: int | None
     cycled: bool = False
+    repaired: bool = False
 
 
 @dataclass(frozen=True)
@@ -832,12 +844,21 @@ def plan_slippery(
     # to q_init from another state (anywhere then).
     back = any(bool((delta[p] == q_init).any()) for p in reach if p != q_init)
 
-    def edge(q: int, q2: int, room: int, first: bool = False) -> EdgeSolution:
+    # (q, q2, next state) -> edge (q, q2)'s goal without the cells from which the next
+    # edge cannot be completed with probability 1 (the hand-off repair of ``follow``)
+    narrowed: dict[tuple[int, int, int], Guard] = {}
+
+    def guards_of(q: int, q2: int, nxt: int) -> tuple[Guard, Guard]:
+        goal, stay = guards(q, q2)
+        return narrowed.get((q, q2, nxt), goal), stay
+
+    def edge(q: int, q2: int, room: int, first: bool = False, nxt: int = -1) -> EdgeSolution:
         only = first and not back
-        key = (q, q2, room, only)
+        cut = nxt if (q, q2, nxt) in narrowed else -1
+        key = (q, q2, room, only, cut)
         got = memo.get(key)
         if got is None:
-            goal, stay = guards(q, q2)
+            goal, stay = guards_of(q, q2, cut)
             got = memo[key] = solve_edge(
                 ctx,
                 world,
@@ -856,7 +877,7 @@ def plan_slippery(
     graph = ctx.hierarchy.graph(1)
 
     def refined(
-        q: int, q2: int, h: int, sol: EdgeSolution, route: list[int], first: bool
+        q: int, q2: int, h: int, sol: EdgeSolution, route: list[int], first: bool, nxt: int
     ) -> tuple[EdgeSolution, float, Walk] | None:
         """The edge solved again, refined around its nominal route.
 
@@ -869,7 +890,7 @@ def plan_slippery(
         fixed = {r: sol.choice[r] for r in near.tolist() if r in sol.choice}
         for r in rooms.tolist():
             fixed.pop(r, None)
-        goal, stay = guards(q, q2)
+        goal, stay = guards_of(q, q2, nxt)
         got = solve_edge(
             ctx,
             world,
@@ -890,7 +911,7 @@ def plan_slippery(
         walked = _walk(succ, got.cell_policy, h, goal)
         return (got, value, walked) if walked.reached else None
 
-    def follow(path: tuple[int, ...], refine_all: bool) -> Followed:
+    def forward(path: tuple[int, ...], refine_all: bool) -> Followed:
         """The path's edges in turn from the start, each from where the last one ended.
 
         An edge whose nominal walk closes a cycle is refined (the cycle's rooms
@@ -898,7 +919,8 @@ def plan_slippery(
         """
         h, total, sols, length = start, 0.0, [], 0
         for i, (q, q2) in enumerate(pairwise(path)):
-            sol = edge(q, q2, int(boc[h]), i == 0)
+            nxt = path[i + 2] if i + 2 < len(path) else -1
+            sol = edge(q, q2, int(boc[h]), i == 0, nxt)
             value, _ = sol.value_at(h)
             walked = _walk(succ, sol.cell_policy, h, sol.layout.goal)
             if (
@@ -907,7 +929,7 @@ def plan_slippery(
                 and not sol.exact
                 and (refine_all or not walked.reached)
             ):
-                better = refined(q, q2, h, sol, walked.cells, i == 0)
+                better = refined(q, q2, h, sol, walked.cells, i == 0, nxt)
                 if better is not None:
                     sol, value, walked = better
             if not (np.isfinite(value) and walked.reached):
@@ -917,6 +939,42 @@ def plan_slippery(
             length += len(walked.actions)
             h = walked.cells[-1]
         return Followed(total, sols, length, None)
+
+    def narrow(path: tuple[int, ...], sols: list[EdgeSolution]) -> bool:
+        """Drop from each edge's goal the cells where the next edge's Pmax is below 1.
+
+        A slip can end edge i on any of its goal cells, not only the nominal hand-off; from
+        a cell where edge i + 1 cannot be completed with probability 1 the run may fail,
+        so edge i must count reaching it as failure (the edges from the last one back).
+
+        Returns:
+            Whether some goal was narrowed (the path is then followed again).
+        """
+        changed = False
+        for i in range(len(sols) - 2, -1, -1):
+            q, q2, nxt = path[i], path[i + 1], path[i + 2]
+            goal = sols[i].layout.goal
+            cells = np.flatnonzero(goal.mask).astype(np.int64)
+            bad = sols[i + 1].prob_at(cells) < 1.0 - PROB_TOL
+            if bad.any() and not bad.all():
+                mask = goal.mask.copy()
+                mask[cells[bad]] = False
+                narrowed[(q, q2, nxt)] = MaskGuard(ctx.hierarchy, mask)
+                changed = True
+        return changed
+
+    def follow(path: tuple[int, ...], refine_all: bool) -> Followed:
+        """The path followed (``forward``), with ``refine_all`` hand-off repaired.
+
+        The repair (``narrow``) follows the path again while some goal narrows, at most
+        once per edge.
+        """
+        got = forward(path, refine_all)
+        for _ in range(len(path) - 2 if refine_all else 0):
+            if got.failed is not None or not narrow(path, got.sols):
+                break
+            got = forward(path, refine_all)._replace(repaired=True)
+        return got
 
     finite: list[tuple[Followed, tuple[int, ...]]] = []
     cycled = False
@@ -966,6 +1024,9 @@ def plan_slippery(
         for outcome in stats.paths:
             if tuple(outcome.states) == path and outcome.outcome is PathStatus.SOLVED:
                 outcome.length = chosen.length  # the refined walk's, the plan's
+                outcome.levels = [0 if sol.exact else 1 for sol in chosen.sols]
+                if chosen.repaired:
+                    outcome.outcome = PathStatus.REPAIRED
     total, sols = chosen.total, chosen.sols
     policy: dict[int, NDArray[np.int8]] = {}
     for (q, _), sol in zip(pairwise(path), sols, strict=True):
@@ -978,7 +1039,11 @@ def plan_slippery(
             # an edge already solved from some hand-off serves (its policy is defined
             # everywhere); else it is solved with no room expanded for a start
             kept = next(
-                (s for (a, b, _, only), s in memo.items() if (a, b) == (q, q2) and not only),
+                (
+                    s
+                    for (a, b, _, only, cut), s in memo.items()
+                    if (a, b) == (q, q2) and not only and cut < 0
+                ),
                 None,
             )
             policy[q] = (kept if kept is not None else edge(q, q2, -1)).cell_policy
