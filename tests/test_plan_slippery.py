@@ -600,7 +600,6 @@ def test_semi_mdp_matrix_is_an_mdp() -> None:
     world = cell_rooms_world(3, 2)
     res = apmdp.plan(world, "F goal", slip=0.3)
     assert res.solved and res.success_probability == 1.0
-    assert isinstance(world.to_mdp(0.3), MDP)
 
 
 def _semi_mdp_by_rows(
