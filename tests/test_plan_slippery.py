@@ -332,6 +332,21 @@ def test_levels_and_note_say_what_was_abstracted(e1: World, e2: World) -> None:
     assert again.stats.sizes["options_built"] == 0 and again.stats.sizes["options_reused"] > 0
 
 
+def test_every_edge_of_a_small_world_is_solved_exactly() -> None:
+    # The drone arena (72 cells, rooms of 4): every edge's rooms with a stay cell hold at
+    # most EXACT_CELLS cells, so every edge (not only the first) is solved on its cells.
+    # Before, the later edges were semi-MDPs over the 4-cell rooms' averaged options: this
+    # task's policy took 13.31 expected moves against P-MDP's 8.96 (a 48.6 % gap).
+    drone = apmdp.worlds.get("drone")
+    text = "F (room_11 & F (floor_1 & F room_8))"
+    p = apmdp.plan(drone, text, method="pmdp", slip=SLIP)
+    a = apmdp.plan(drone, text, slip=SLIP)
+    assert p.expected_steps is not None and a.expected_steps is not None
+    assert set(a.stats.levels_used) == {"0"} and a.stats.note == EXACT_EDGES_NOTE
+    assert a.success_probability == 1.0
+    assert p.expected_steps * (1 - 1e-6) <= a.expected_steps <= p.expected_steps * 1.02
+
+
 def test_a_cycling_walk_is_not_reported_as_no_semi_mdp_plan() -> None:
     # REVIEW2 F1: six 5x5 rooms, seven single-cell pits, two walls. The edge's semi-MDP
     # completes the task with probability 1 (53.28 steps, P-MDP's optimum) but its nominal

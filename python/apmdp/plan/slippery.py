@@ -70,8 +70,10 @@ __all__ = [
 
 #: Probabilities within this of the best count as the best (the look-ahead's ties).
 PROB_TOL = 1e-12
-#: The first edge's semi-MDP expands every room when the rooms a run from the start can
-#: reach hold at most this many cells (a region this small is solved exactly, at once).
+#: An edge's semi-MDP expands every room when the rooms its runs can move through hold at
+#: most this many cells (for the task's first edge: the rooms a run from the start can
+#: reach; for the others: the rooms with a stay cell): a region this small is solved
+#: exactly, at once.
 EXACT_CELLS = 1024
 #: Value iteration tolerance of the semi-MDPs (expected steps; absolute).
 SOLVE_TOL = 1e-5
@@ -513,10 +515,13 @@ def solve_edge(
         reached = ctx.closure(1, seeds, s_some)
         pure &= reached
         expand &= reached
-        if int(sizes[reached].sum()) <= EXACT_CELLS:
-            # a small region: every room expanded (the semi-MDP is the cells' own MDP)
-            expand |= pure
-            pure[:] = False
+        region = reached
+    else:
+        region = s_some  # a run of this edge moves only through rooms with a stay cell
+    if int(sizes[region].sum()) <= EXACT_CELLS:
+        # a small region: every room expanded (the semi-MDP is the cells' own MDP)
+        expand |= pure
+        pure[:] = False
     if start_room is not None and pure[start_room]:
         pure[start_room], expand[start_room] = False, True
     wo, n_built = ctx.world_options(slip)
