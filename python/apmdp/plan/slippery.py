@@ -53,6 +53,7 @@ from apmdp.plan.decompose import simple_paths
 from apmdp.plan.guards import Guard, LetterGuard, MaskGuard
 from apmdp.plan.letters import CellLetters
 from apmdp.plan.result import PathOutcome, PathStatus, PlanStats
+from apmdp.plan.solver import add_counts
 from apmdp.plan.task import Task
 from apmdp.solve import SolveResult, solve
 
@@ -614,7 +615,17 @@ def solve_edge(
     t1 = time.perf_counter()
     lex = lexicographic(model, target, avoid, None if unit else v0)
     t2 = time.perf_counter()
-    _count(stats, lex.result, t2 - t1)
+    res = lex.result
+    add_counts(
+        stats,
+        t2 - t1,
+        1,
+        res.sweeps,
+        res.backups,
+        res.backups_paper,
+        res.n_considered,
+        converged=res.converged,
+    )
     values = lex.steps.copy()
     values[TARGET] = 0.0
     policy = lex.policy
@@ -652,19 +663,6 @@ def solve_edge(
     own = (time.perf_counter() - t0) - (t2 - t1) - (ctx.build_seconds - built_before)
     stats.add_time("build", own)
     return sol
-
-
-def _count(stats: PlanStats, res: SolveResult, seconds: float) -> None:
-    """Adds a whole-model solve's counts to the stats (as the planners' solver does)."""
-    stats.add_time("solve", seconds)
-    stats.solves += 1
-    stats.sweeps += res.sweeps
-    stats.backups += res.backups
-    stats.backups_paper += res.backups_paper
-    sizes = stats.sizes
-    sizes["considered_states"] = sizes.get("considered_states", 0) + res.n_considered
-    if not res.converged:
-        stats.converged = False
 
 
 # ---------------------------------------------------------------------- the policy

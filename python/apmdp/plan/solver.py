@@ -31,7 +31,7 @@ from apmdp.mdp import MDP
 from apmdp.plan.result import PlanStats
 from apmdp.solve import _integer, _show
 
-__all__ = ["OBJECTIVES", "Chain", "Hop", "Reach", "Solver", "SolverSettings"]
+__all__ = ["OBJECTIVES", "Chain", "Hop", "Reach", "Solver", "SolverSettings", "add_counts"]
 
 #: Objective names accepted by the planners (the core's ``ObjectiveKind::PLANNER``, a
 #: subset of :class:`apmdp.solve.Objective`).
@@ -279,12 +279,32 @@ class Solver:
         self, seconds: float, solves: int, sweeps: int, backups: int, paper: int, considered: int
     ) -> None:
         """Adds one core call's counts to the stats."""
-        stats = self.stats
-        times = stats.seconds
-        times["solve"] = times.get("solve", 0.0) + seconds
-        stats.solves += solves
-        stats.sweeps += sweeps
-        stats.backups += backups
-        stats.backups_paper += paper
-        sizes = stats.sizes
-        sizes["considered_states"] = sizes.get("considered_states", 0) + considered
+        add_counts(self.stats, seconds, solves, sweeps, backups, paper, considered)
+
+
+def add_counts(
+    stats: PlanStats,
+    seconds: float,
+    solves: int,
+    sweeps: int,
+    backups: int,
+    paper: int,
+    considered: int,
+    *,
+    converged: bool = True,
+) -> None:
+    """Adds one core call's counts (and its time, under ``"solve"``) to ``stats``.
+
+    Every planner solve made outside :meth:`Solver.reach` (a chain, a whole-model solve of
+    the slippery planner) is counted here, as :meth:`Solver.reach` counts its own.
+    """
+    times = stats.seconds
+    times["solve"] = times.get("solve", 0.0) + seconds
+    stats.solves += solves
+    stats.sweeps += sweeps
+    stats.backups += backups
+    stats.backups_paper += paper
+    sizes = stats.sizes
+    sizes["considered_states"] = sizes.get("considered_states", 0) + considered
+    if not converged:
+        stats.converged = False
