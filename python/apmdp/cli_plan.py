@@ -457,6 +457,22 @@ def _policy_line(probability: float, expected: float | None) -> str:
     return f"RISKY: completes the task with probability {p} < 1 (exact)"
 
 
+def _optimum_line(opt: dict[str, Any]) -> str:
+    """The ``optimum`` line: P-MDP's answer (``stats.optimum``) and the gap to it."""
+    if opt["status"] != "solved":
+        return f"P-MDP: {opt['status']}"
+    parts = []
+    if opt["expected_steps"] is not None:
+        parts.append(f"expected {opt['expected_steps']:.4f} moves")
+    if opt["success_probability"] is not None:
+        from apmdp.plan.evaluate import format_probability
+
+        parts.append(f"success probability {format_probability(opt['success_probability'])}")
+    if opt["gap"] is not None:
+        parts.append(f"this plan's gap to it {100 * opt['gap']:.2f} %")
+    return "P-MDP: " + ", ".join(parts)
+
+
 def _print_text(doc: dict[str, Any], out: Any) -> None:
     def line(key: str, value: str) -> None:
         print(f"{key:<11} {value}", file=out)
@@ -503,6 +519,8 @@ def _print_text(doc: dict[str, Any], out: Any) -> None:
             line("policy", _policy_line(doc["success_probability"], doc["expected_steps"]))
     else:
         line("plan", f"{doc['status']}: {doc['note']}")
+    if st["optimum"] is not None:
+        line("optimum", _optimum_line(st["optimum"]))
     secs = st["seconds"]
     phases = ", ".join(f"{k} {v * 1000:.1f} ms" for k, v in secs.items() if k != "total")
     line("stats", f"{secs.get('total', 0.0) * 1000:.1f} ms ({phases})")
@@ -567,7 +585,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     # one call builds the task (a budget is a result: exit 1 with the document), plans
     # and checks; what follows only renders
     result = plan(
-        world, source.formula, start=start, **planner_options(args), **budget_options(args)
+        world,
+        source.formula,
+        start=start,
+        slip=args.slip,
+        optimum=args.optimum,
+        **planner_options(args),
+        **budget_options(args),
     )
     # the translation's phases first, in the one place both outputs read them from
     phases = source.phase_seconds()
@@ -638,6 +662,18 @@ def register_plan(sub: Subparsers) -> None:
     )
     add_task_arguments(p, default_world="e1")
     add_planner_arguments(p)
+    p.add_argument(
+        "--slip",
+        type=float,
+        default=None,
+        help="slip probability per move, in [0, 2/3) (default: the world's): the plan is a "
+        "policy, evaluated exactly",
+    )
+    p.add_argument(
+        "--optimum",
+        action="store_true",
+        help="also plan with P-MDP and show its answer (the optimum) and the gap beside this one",
+    )
     p.add_argument("--json", action="store_true", help=f"print the {SCHEMA} JSON document")
     p.add_argument("--png", type=Path, metavar="FILE", help="draw the world and the plan (3D)")
     p.add_argument("--html", type=Path, metavar="FILE", help="write an interactive 3D view")

@@ -27,7 +27,7 @@ from typing import Any
 from apmdp.plan.api import METHODS, plan
 from apmdp.plan.check import CheckReport, check
 from apmdp.plan.options import LevelRule, Method, Objective, PlanOptions, Refine
-from apmdp.plan.result import PathOutcome, PlanResult, PlanStats, PlanStatus
+from apmdp.plan.result import Optimum, PathOutcome, PlanResult, PlanStats, PlanStatus
 from apmdp.plan.task import Task, build_task
 
 __all__ = [
@@ -36,6 +36,7 @@ __all__ = [
     "LevelRule",
     "Method",
     "Objective",
+    "Optimum",
     "PathOutcome",
     "PlanOptions",
     "PlanResult",

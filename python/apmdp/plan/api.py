@@ -23,7 +23,7 @@ from apmdp.plan.context import context_of
 from apmdp.plan.evaluate import evaluate_from_index, format_probability
 from apmdp.plan.options import MAX_SLIP, LevelRule, Method, Objective, PlanOptions, Refine
 from apmdp.plan.pmdp import ProductPlan, plan_pmdp
-from apmdp.plan.result import PlanResult, PlanStats, PlanStatus
+from apmdp.plan.result import Optimum, PlanResult, PlanStats, PlanStatus
 from apmdp.plan.slippery import SlipperyPlan, plan_slippery
 from apmdp.plan.solver import Solver, SolverSettings
 from apmdp.plan.task import Task, TaskSpec, build_task, check_world
@@ -65,6 +65,7 @@ def plan(
     max_paths: int | None = 1000,
     max_plan_steps: int | None = None,
     check_plan: bool = True,
+    optimum: bool = False,
     max_states: int = DEFAULT_MAX_STATES,
     time_limit: float | None = DEFAULT_TIME_LIMIT,
 ) -> PlanResult:
@@ -115,6 +116,11 @@ def plan(
             ``start``, its moves replay, and the formula holds on its trace (the
             automaton's run with ``start_state``); its report is ``result.check``
             (``None`` when not checked).
+        optimum: also plan the task with P-MDP (exact: the optimum) after this call, and
+            report its expected steps, success probability and this plan's gap to it in
+            ``stats.optimum`` (:class:`~apmdp.plan.result.Optimum`; not counted in this
+            call's phases, counts or ``total``). AP-MDP's safety net on a slippery world,
+            which plans P-MDP anyway, fills it in too.
         max_states: the automaton translation's state budget (text and Formula tasks).
         time_limit: the automaton translation's time budget in seconds (``None``: none).
             Past either budget the result has status ``budget`` (and no ``task``) and its
@@ -148,6 +154,7 @@ def plan(
         max_paths=max_paths,
         max_plan_steps=max_plan_steps,
         check_plan=check_plan,
+        optimum=optimum,
     )
     stats = PlanStats(method=options.method.value, objective=options.objective.value)
     t_start = time.perf_counter()
@@ -185,7 +192,52 @@ def plan(
         result.check = _check(world, result, built, start_cell, q_start)
         stats.add_time("check", time.perf_counter() - t1)
     stats.seconds["total"] = time.perf_counter() - t_start
+    if options.optimum and stats.optimum is None:
+        stats.optimum = _optimum(world, planned, start_index, start_cell, settings, options, result)
+    elif stats.optimum is not None:  # the safety net's P-MDP: the gap to the result returned
+        stats.optimum = replace(stats.optimum, gap=_gap(result, stats.optimum.expected_steps))
     return result
+
+
+def _gap(result: PlanResult, optimum: float | None) -> float | None:
+    """``result``'s relative excess of expected steps over ``optimum`` (when both finite)."""
+    mine = result.expected_steps
+    if mine is None or optimum is None or not optimum > 0:
+        return None
+    return (mine - optimum) / optimum
+
+
+def _optimum(
+    world: World,
+    task: Task,
+    start: int,
+    start_cell: tuple[int, int, int],
+    settings: SolverSettings,
+    options: PlanOptions,
+    result: PlanResult,
+) -> Optimum:
+    """P-MDP's answer to the task planned (``optimum=True``), beside ``result``.
+
+    P-MDP plans with its own stats (none of its counts or times enter the call's), and on
+    a slippery world its policy is evaluated exactly as the result's was.
+    """
+    t0 = time.perf_counter()
+    if options.method is Method.PMDP:
+        exact = result
+    else:
+        probe = PlanStats(method=Method.PMDP.value, objective=options.objective.value)
+        pmdp_options = replace(options, method=Method.PMDP, optimum=False)
+        exact = _plan(world, task, start, start_cell, settings, probe, pmdp_options)
+        if options.slip > 0 and exact.status is PlanStatus.SOLVED and exact.policy is not None:
+            _evaluate_result(world, task, start, options.slip, exact)
+    best = exact.expected_steps
+    return Optimum(
+        expected_steps=best,
+        success_probability=exact.success_probability,
+        status=exact.status.value,
+        gap=_gap(result, best),
+        seconds=time.perf_counter() - t0,
+    )
 
 
 def _safer(
@@ -221,6 +273,9 @@ def _safer(
         )
         return result
     _evaluate_result(world, task, start, options.slip, alt, phase="safety")
+    stats.optimum = Optimum(
+        alt.expected_steps, alt.success_probability, alt.status.value, None, None
+    )
     p_new = alt.success_probability or 0.0
     better = p_new > p_old or (
         p_new == p_old == 1.0 and (alt.expected_steps or 0.0) < (result.expected_steps or 0.0)

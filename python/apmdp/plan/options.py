@@ -161,6 +161,7 @@ class PlanOptions:
         max_plan_steps: the step cap of extracted plans, the default resolved (100 with
             ``paper``; ``None``, the number of states, otherwise).
         check_plan: run the independent check on a solved plan.
+        optimum: also plan with P-MDP and report its answer in ``stats.optimum``.
     """
 
     method: Method = Method.APMDP
@@ -172,6 +173,7 @@ class PlanOptions:
     max_paths: int | None = 1000
     max_plan_steps: int | None = None
     check_plan: bool = True
+    optimum: bool = False
 
     @classmethod
     def of(
@@ -186,6 +188,7 @@ class PlanOptions:
         max_paths: object = 1000,
         max_plan_steps: object = None,
         check_plan: object = True,
+        optimum: object = False,
     ) -> PlanOptions:
         """Validate the keyword arguments of :func:`apmdp.plan` (in its order of checks).
 
@@ -201,6 +204,7 @@ class PlanOptions:
         refine_ = choice("refine", refine, Refine)
         landmarks_ = _flag("landmarks", landmarks)
         check_plan_ = _flag("check_plan", check_plan)
+        optimum_ = _flag("optimum", optimum)
         if max_plan_steps_ is None and objective_ is Objective.PAPER:
             max_plan_steps_ = 100
         return cls(
@@ -213,11 +217,17 @@ class PlanOptions:
             max_paths_,
             max_plan_steps_,
             check_plan_,
+            optimum_,
         )
 
     @property
     def effective_level_rule(self) -> LevelRule:
-        """The rule AP-MDP applies: ``level0`` for ``apmdp-level0`` and on slippery worlds."""
+        """The rule of AP-MDP's level-0 route.
+
+        ``level0`` for ``apmdp-level0`` and on slippery worlds (where ``apmdp`` with the
+        semantic rule and ``steps`` plans with room options instead:
+        :mod:`apmdp.plan.slippery`).
+        """
         if self.method is Method.APMDP_LEVEL0 or self.slip > 0:
             return LevelRule.LEVEL0
         return self.level_rule

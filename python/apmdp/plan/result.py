@@ -15,7 +15,7 @@ if TYPE_CHECKING:
     from apmdp.plan.check import CheckReport
     from apmdp.plan.task import Task
 
-__all__ = ["PathOutcome", "PathStatus", "PlanResult", "PlanStats", "PlanStatus"]
+__all__ = ["Optimum", "PathOutcome", "PathStatus", "PlanResult", "PlanStats", "PlanStatus"]
 
 Cell = tuple[int, int, int]
 
@@ -71,6 +71,34 @@ class PathOutcome:
         return str(self.outcome)
 
 
+@dataclass(frozen=True)
+class Optimum:
+    """P-MDP's answer to the same task, beside the planned one's (``stats.optimum``).
+
+    Recorded when :func:`apmdp.plan` is asked for it (``optimum=True``) or ran P-MDP
+    anyway (AP-MDP's safety net on a slippery world). P-MDP is exact: its expected steps
+    are the optimum of the objective, and with slip its success probability the highest.
+
+    Attributes:
+        expected_steps: P-MDP's expected number of actions (deterministic worlds with
+            ``steps``: its plan's length; slippery worlds: its policy's exact value,
+            ``None`` when that policy completes the task with probability below 1).
+        success_probability: slippery worlds: P-MDP's policy's exact probability of
+            completing the task; ``None`` on deterministic worlds.
+        status: P-MDP's status (``"solved"``, ``"infeasible"``, ...).
+        gap: ``(expected_steps of the result - expected_steps) / expected_steps`` when
+            both are finite and the optimum is positive, else ``None``.
+        seconds: P-MDP's own time (its planning call and evaluation); ``None`` when it ran
+            inside the planning call (the safety net, whose time the call's phases hold).
+    """
+
+    expected_steps: float | None
+    success_probability: float | None
+    status: str
+    gap: float | None
+    seconds: float | None
+
+
 @dataclass
 class PlanStats:
     """Measurements of one planning call.
@@ -116,6 +144,7 @@ class PlanStats:
         converged: every solve met its tolerance (``False`` with ``objective="paper"`` when
             the 50-sweep cap stopped one, as in the reference).
         note: a human-readable explanation for non-solved statuses.
+        optimum: P-MDP's answer beside this one (:class:`Optimum`), when it was run.
     """
 
     method: str
@@ -137,6 +166,7 @@ class PlanStats:
     already_satisfied: bool = False
     converged: bool = True
     note: str = ""
+    optimum: Optimum | None = None
 
     def add_time(self, phase: str, seconds: float) -> None:
         """Add ``seconds`` to the time of ``phase``."""
