@@ -1,9 +1,11 @@
-"""Random tasks for the planner tests: the paper's five templates and ``F x & G !y``."""
+"""Tasks and worlds for the planner tests: the paper's five templates, ``F x & G !y``, and
+small hand-built slippery worlds."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from apmdp.env.world import World
 from apmdp.ltl import Formula, parse, prop
 
 TEMPLATES = (
@@ -39,3 +41,21 @@ def random_task(world, template: str, rng: np.random.Generator, **kw) -> Formula
     letters = sorted(f.propositions)
     names = random_props(world, rng, len(letters), **kw)
     return f.substitute({a: prop(n) for a, n in zip(letters, names, strict=True)})
+
+
+def gauntlet_world() -> World:
+    """One row between two pits (``pit``) to a goal cell: every move may slip into a pit.
+
+    With slip, no policy completes ``F goal & G !pit`` with probability 1.
+    """
+    rooms = np.zeros((12, 3, 1), dtype=np.int64)
+    rooms[:, 1, 0] = np.repeat([1, 2, 3], 4)
+    rooms[4:8, 0, 0] = 4
+    rooms[4:8, 2, 0] = 5
+    return World(
+        rooms,
+        [1],
+        start=(1, 2, 1),
+        places={"goal": {"cells": [(12, 2, 1)]}, "pit": {"rooms": [4, 5]}},
+        name="gauntlet",
+    )

@@ -17,6 +17,7 @@ from apmdp.cli import main
 from apmdp.env.world import World
 from apmdp.errors import InvalidArgumentError
 from apmdp.plan import Optimum
+from plan_tasks import gauntlet_world
 
 SLIP = 0.1
 
@@ -71,17 +72,7 @@ def test_the_optimum_of_an_infeasible_task_says_so() -> None:
 def test_the_safety_net_reports_the_optimum_it_planned() -> None:
     # One row between two pits: no policy is safe, so AP-MDP's safety net plans P-MDP (no
     # optimum asked for) and stats.optimum holds P-MDP's answer, timed inside the call.
-    rooms = np.zeros((12, 3, 1), dtype=np.int64)
-    rooms[:, 1, 0] = np.repeat([1, 2, 3], 4)
-    rooms[4:8, 0, 0] = 4
-    rooms[4:8, 2, 0] = 5
-    world = World(
-        rooms,
-        [1],
-        start=(1, 2, 1),
-        places={"goal": {"cells": [(12, 2, 1)]}, "pit": {"rooms": [4, 5]}},
-        name="gauntlet",
-    )
+    world = gauntlet_world()
     text = "F goal & G !pit"
     a = apmdp.plan(world, text, slip=SLIP)
     p = apmdp.plan(world, text, method="pmdp", slip=SLIP)

@@ -19,6 +19,7 @@ from apmdp.plan.evaluate import evaluate_from_index
 from apmdp.plan.result import PathStatus, PlanResult, PlanStats
 from apmdp.plan.slippery import build_world_options, plan_slippery
 from apmdp.plan.task import Task
+from plan_tasks import gauntlet_world
 
 SLIP = 0.1
 SEMI_MDP = "semi-MDPs over room options"
@@ -543,17 +544,7 @@ def test_a_slip_into_a_forbidden_room_is_planned_around() -> None:
 def test_an_unavoidable_risk_is_reported() -> None:
     # One row between two pits: every move may slip into one. No policy is safe; the
     # result says so (probability below 1, no expected steps), never "safe".
-    rooms = np.zeros((12, 3, 1), dtype=np.int64)
-    rooms[:, 1, 0] = np.repeat([1, 2, 3], 4)
-    rooms[4:8, 0, 0] = 4
-    rooms[4:8, 2, 0] = 5
-    world = World(
-        rooms,
-        [1],
-        start=(1, 2, 1),
-        places={"goal": {"cells": [(12, 2, 1)]}, "pit": {"rooms": [4, 5]}},
-        name="gauntlet",
-    )
+    world = gauntlet_world()
     text = "F goal & G !pit"
     p = apmdp.plan(world, text, method="pmdp", slip=SLIP)
     a = apmdp.plan(world, text, slip=SLIP)
