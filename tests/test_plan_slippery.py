@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 import apmdp
 from apmdp import _core, worlds
 from apmdp.bench.tasks import generate_tasks
+from apmdp.env.actions import ACTIONS
 from apmdp.env.world import World
 from apmdp.mdp import MDP
 from apmdp.plan.api import EXACT_EDGES_NOTE, SEMI_MDP_NOTE
@@ -348,11 +349,12 @@ def test_every_edge_of_a_small_world_is_solved_exactly() -> None:
     assert p.expected_steps * (1 - 1e-6) <= a.expected_steps <= p.expected_steps * 1.02
 
 
-def test_a_cycling_walk_is_not_reported_as_no_semi_mdp_plan() -> None:
+def test_a_policy_that_waits_for_a_slip_keeps_its_semi_mdp() -> None:
     # REVIEW2 F1: six 5x5 rooms, seven single-cell pits, two walls. The edge's semi-MDP
-    # completes the task with probability 1 (53.28 steps, P-MDP's optimum) but its nominal
-    # walk cycles beside a pit (a "wait for the slip" policy): the fallback says so (it
-    # said that no semi-MDP completes the task).
+    # completes the task with probability 1 (P-MDP's optimum) but its nominal walk cycles
+    # beside a pit (a "wait for the slip" policy). Before, the path was given up for the
+    # level-0 route; now the hand-off and the plan are the policy's shortest execution, a
+    # slip step reported as the move that happened (as the core's plans).
     rooms = np.zeros((15, 10, 1), dtype=np.int64)
     for i in range(3):
         for j in range(2):
@@ -366,7 +368,20 @@ def test_a_cycling_walk_is_not_reported_as_no_semi_mdp_plan() -> None:
     res = apmdp.plan(world, "F goal & G !pit", slip=SLIP)
     p = apmdp.plan(world, "F goal & G !pit", method="pmdp", slip=SLIP)
     assert res.success_probability == p.success_probability == 1.0
-    assert len(res.stats.fallbacks) == 1 and "closes a cycle" in res.stats.fallbacks[0]
+    assert res.stats.fallbacks == []  # the abstraction's own policy, no level-0 route
+    assert res.expected_steps is not None and p.expected_steps is not None
+    assert res.expected_steps == pytest.approx(p.expected_steps, rel=1e-6)
+    assert res.check is not None and res.check.ok  # the plan replays move by move
+    assert res.policy is not None
+    names = {name: i for i, name in enumerate(ACTIONS)}
+    waits = [
+        i
+        for i, (cell, q, act) in enumerate(
+            zip(res.cells, res.automaton_states, res.actions, strict=False)
+        )
+        if int(res.policy[q][world.index_of(cell)]) != names[act]
+    ]
+    assert waits  # somewhere the policy's action is not the move: it counts on a slip
 
 
 def cell_rooms_world(width: int, height: int) -> World:

@@ -702,22 +702,38 @@ def _first_edge(
 
 
 class Walk(NamedTuple):
-    """A nominal execution: its cells (the start first), actions, and whether it is done.
+    """An execution of an edge policy: its cells (the start first), actions, and whether done.
 
-    ``reached``: it ended in a stop cell (else at a cell without action, or it closed a
-    cycle).
+    ``reached``: it ended in a stop cell (else at a cell without action, or its nominal
+    execution closed a cycle and no execution reaches a stop cell within the search's
+    bound). ``waits``: the nominal execution cycles (a policy that waits for a slip), and
+    this is the policy's shortest execution instead, each slip step reported as the move
+    that happened.
     """
 
     cells: list[int]
     actions: list[int]
     reached: bool
+    waits: bool = False
 
 
-def _walk(succ: NDArray[np.integer], policy: NDArray[np.int8], start: int, stop: Guard) -> Walk:
+#: The most cells the search for a waiting policy's shortest execution visits.
+SHORTEST_LIMIT = 1 << 18
+
+
+def _walk(
+    succ: NDArray[np.integer],
+    policy: NDArray[np.int8],
+    start: int,
+    stop: Guard,
+    csr: tuple[NDArray[np.int64], NDArray[np.int32], NDArray[np.float64]] | None = None,
+) -> Walk:
     """The nominal execution (no slip) of an edge policy from ``start`` to a ``stop`` cell.
 
-    The policy is deterministic and memoryless, so a cell met twice closes a cycle: the
-    walk stops there (not reached).
+    The policy is deterministic and memoryless, so a cell met twice closes a cycle. Then,
+    given the slippery rows ``csr``, the walk is the policy's shortest execution instead
+    (:func:`_shortest_execution`, as the core's plans of a policy that waits for a slip);
+    without them, or when none reaches a stop cell, the walk stops there (not reached).
     """
     cells, actions = [start], []
     seen = {start}
@@ -732,8 +748,123 @@ def _walk(succ: NDArray[np.integer], policy: NDArray[np.int8], start: int, stop:
         if stop.has(c):
             return Walk(cells, actions, True)
         if c in seen:
-            return Walk(cells, actions, False)
+            if csr is None:
+                return Walk(cells, actions, False)
+            return _shortest_execution(csr, succ, policy, start, stop)
         seen.add(c)
+
+
+def _shortest_execution(
+    csr: tuple[NDArray[np.int64], NDArray[np.int32], NDArray[np.float64]],
+    succ: NDArray[np.integer],
+    policy: NDArray[np.int8],
+    start: int,
+    stop: Guard,
+) -> Walk:
+    """The fewest moves from ``start`` to a ``stop`` cell along outcomes of the policy.
+
+    Breadth-first over the outcomes of positive probability of each cell's action (at most
+    :data:`SHORTEST_LIMIT` cells). A step whose cell is not the action's own move is a slip;
+    it is reported as the move that happened (a slip outcome is another action's move), so
+    the walk replays move by move as a plan.
+    """
+    indptr, indices, _ = csr
+    parent = {start: -1}
+    frontier = deque([start])
+    end = -1
+    while frontier and end < 0:
+        c = frontier.popleft()
+        a = int(policy[c])
+        if a < 0:
+            continue
+        r = c * N_ACTIONS + a
+        for nxt in indices[int(indptr[r]) : int(indptr[r + 1])].tolist():
+            if nxt in parent:
+                continue
+            parent[nxt] = c
+            if stop.has(nxt):
+                end = nxt
+                break
+            if len(parent) > SHORTEST_LIMIT:
+                return Walk([start], [], False, True)
+            frontier.append(nxt)
+    if end < 0:
+        return Walk([start], [], False, True)
+    cells = [end]
+    while parent[cells[-1]] >= 0:
+        cells.append(parent[cells[-1]])
+    cells.reverse()
+    actions = _moves_that_happened(succ, cells, [int(policy[c]) for c in cells[:-1]])
+    return Walk(cells, actions, True, True)
+
+
+def _moves_that_happened(
+    succ: NDArray[np.integer], cells: list[int], intended: list[int]
+) -> list[int]:
+    """Per step of ``cells``, the intended action, or (a slip) the action whose move it is.
+
+    A slip outcome is another action's move (the slip model), so the steps replay move by
+    move as a plan.
+    """
+    actions: list[int] = []
+    for c, nxt, a in zip(cells[:-1], cells[1:], intended, strict=True):
+        if int(succ[c, a]) != nxt:
+            a = int(np.flatnonzero(succ[c] == nxt)[0])
+        actions.append(a)
+    return actions
+
+
+def _shortest_task_execution(
+    csr: tuple[NDArray[np.int64], NDArray[np.int32], NDArray[np.float64]],
+    succ: NDArray[np.integer],
+    policy: dict[int, NDArray[np.int8]],
+    task: Task,
+    letters: CellLetters,
+    start: int,
+    q_init: int,
+) -> tuple[list[int], list[int], list[int]] | None:
+    """The fewest moves to acceptance along outcomes of the policy over (cell, state).
+
+    The plan of a policy whose nominal execution cycles (it waits for a slip):
+    breadth-first over the product states its actions reach with positive probability (at
+    most :data:`SHORTEST_LIMIT`), rejecting states not entered; slip steps are reported as
+    the moves that happened (:func:`_moves_that_happened`). Returns ``(cells, actions,
+    states)``, or ``None`` when no execution reaches acceptance within the bound.
+    """
+    indptr, indices, _ = csr
+    delta = task.delta
+    first = (start, q_init)
+    parent: dict[tuple[int, int], tuple[int, int] | None] = {first: None}
+    frontier = deque([first])
+    end: tuple[int, int] | None = None
+    while frontier and end is None:
+        c, q = key = frontier.popleft()
+        row = policy.get(q)
+        a = -1 if row is None else int(row[c])
+        if a < 0:
+            continue
+        r = c * N_ACTIONS + a
+        for nxt in indices[int(indptr[r]) : int(indptr[r + 1])].tolist():
+            q2 = int(delta[q, letters.of(nxt)])
+            nk = (nxt, q2)
+            if nk in parent or q2 == task.rejecting:
+                continue
+            parent[nk] = key
+            if q2 == task.accepting:
+                end = nk
+                break
+            if len(parent) > SHORTEST_LIMIT:
+                return None
+            frontier.append(nk)
+    if end is None:
+        return None
+    keys = [end]
+    while (up := parent[keys[-1]]) is not None:
+        keys.append(up)
+    keys.reverse()
+    cells = [c for c, _ in keys]
+    intended = [int(policy[q][c]) for c, q in keys[:-1]]
+    return cells, _moves_that_happened(succ, cells, intended), [q for _, q in keys]
 
 
 class Followed(NamedTuple):
@@ -911,7 +1042,7 @@ def plan_slippery(
         value, _ = got.value_at(h)
         if not np.isfinite(value):
             return None
-        walked = _walk(succ, got.cell_policy, h, goal)
+        walked = _walk(succ, got.cell_policy, h, goal, got.csr)
         return (got, value, walked) if walked.reached else None
 
     def forward(path: tuple[int, ...], refine_all: bool) -> Followed:
@@ -925,12 +1056,12 @@ def plan_slippery(
             nxt = path[i + 2] if i + 2 < len(path) else -1
             sol = edge(q, q2, int(boc[h]), i == 0, nxt)
             value, _ = sol.value_at(h)
-            walked = _walk(succ, sol.cell_policy, h, sol.layout.goal)
+            walked = _walk(succ, sol.cell_policy, h, sol.layout.goal, sol.csr)
             if (
                 np.isfinite(value)
                 and refine
                 and not sol.exact
-                and (refine_all or not walked.reached)
+                and (refine_all or not walked.reached or walked.waits)
             ):
                 better = refined(q, q2, h, sol, walked.cells, i == 0, nxt)
                 if better is not None:
@@ -1069,6 +1200,14 @@ def plan_slippery(
         if q == task.accepting or q == task.rejecting or (c, q) in seen:
             break
         seen.add((c, q))
+    if q != task.accepting and q != task.rejecting and (c, q) in seen:
+        # the nominal execution cycles (a policy that waits for a slip): its shortest one
+        found = _shortest_task_execution(
+            world.transition_csr(slip), succ, policy, task, letters, start, q_init
+        )
+        if found is not None:
+            cells, actions, states = found
+            q = states[-1]
     if q != task.accepting:
         stats.fallbacks.append(
             "the slippery policy's nominal execution does not complete the task: level-0 route"
