@@ -254,7 +254,7 @@ def _safer(
     P-MDP (the complete route, :func:`apmdp.plan.pmdp.plan_pmdp`) maximises the
     probability of completing the task first, so where AP-MDP's policy completes it with
     a probability below 1, P-MDP is planned and its policy evaluated exactly; the policy
-    with the higher success probability (then fewer expected steps) is returned, and
+    with the higher success probability is returned (AP-MDP's on a tie), and
     ``stats.fallbacks`` says which. The comparison decides the plan, so its evaluation is
     planning work, timed as ``stats.seconds["safety"]`` (not ``"evaluate"``, the
     reporting of the returned policy); P-MDP's build and solve count as usual.
@@ -277,10 +277,7 @@ def _safer(
         alt.expected_steps, alt.success_probability, alt.status.value, None, None
     )
     p_new = alt.success_probability or 0.0
-    better = p_new > p_old or (
-        p_new == p_old == 1.0 and (alt.expected_steps or 0.0) < (result.expected_steps or 0.0)
-    )
-    if not better:
+    if not p_new > p_old:  # (called only when AP-MDP's is below 1: no tie at 1 to break)
         stats.sizes["evaluated_states"] = evaluated
         stats.fallbacks.append(
             f"the AP-MDP policy completes the task with probability "

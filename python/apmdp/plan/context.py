@@ -456,11 +456,6 @@ class PlanningContext:
         self._add_build(time.perf_counter() - t0)
         return got, built.n_options
 
-    @property
-    def cached_options(self) -> int:
-        """Number of slip probabilities whose options the context keeps."""
-        return len(self._options)
-
     def closure(self, level: int, seeds: np.ndarray, through: np.ndarray) -> np.ndarray:
         """The blocks of ``level`` reached from ``seeds`` through blocks of ``through``.
 

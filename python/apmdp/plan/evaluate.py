@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apmdp import _core
+from apmdp.env.actions import ACTIONS
 from apmdp.env.world import World
 from apmdp.errors import InvalidArgumentError
 from apmdp.plan.task import Task
@@ -65,7 +66,7 @@ class PolicyValue:
 
 
 #: Action ids of the worlds' moves (north, south, west, east, up, down).
-_N_ACTIONS = 6
+_N_ACTIONS = len(ACTIONS)
 
 
 def policy_table(policy: Policy, n_q: int, n_cells: int) -> NDArray[np.int8]:

@@ -44,9 +44,10 @@ from itertools import pairwise
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from apmdp import _core
+from apmdp.env.actions import ACTIONS
 from apmdp.env.world import World
 from apmdp.mdp import MDP
 from apmdp.plan.decompose import simple_paths
@@ -78,8 +79,8 @@ PROB_TOL = 1e-12
 EXACT_CELLS = 1024
 #: Value iteration tolerance of the semi-MDPs (expected steps; absolute).
 SOLVE_TOL = 1e-5
-#: Action ids of the worlds' moves.
-N_ACTIONS = 6
+#: Number of the worlds' moves (the action ids).
+N_ACTIONS = len(ACTIONS)
 #: The automaton paths whose unrefined estimate is within this fraction of the best one's
 #: are refined, and the best refined one wins (the rooms' averaged values can rank two
 #: paths wrongly: E2 slip 0.1, "F room_5 & F room_10 & F room_20", 38.91 vs 40.52
@@ -252,9 +253,14 @@ def build_world_options(world: World, slip: float) -> WorldOptions:
     models = _core.option_models(
         world.to_mdp(slip)._core, np.ascontiguousarray(boc, dtype=np.int32), pairs
     )
+
+    def ptr(sizes: ArrayLike) -> NDArray[np.int64]:
+        out = np.zeros(len(sizes) + 1, dtype=np.int64)
+        np.cumsum(sizes, out=out[1:])
+        return out
+
     cells = np.argsort(boc, kind="stable").astype(np.int64)
-    cell_ptr = np.zeros(nb + 1, dtype=np.int64)
-    np.cumsum(np.bincount(boc, minlength=nb), out=cell_ptr[1:])
+    cell_ptr = ptr(np.bincount(boc, minlength=nb))
     # the mass that reaches a cell without action ends "at cell -1"; the mass the core's
     # propagation leaves inside (below its cap, 1e-12) is rounding: the exits are scaled
     # to the rest
@@ -266,14 +272,7 @@ def build_world_options(world: World, slip: float) -> WorldOptions:
             probs = probs * ((1.0 - p) / probs.sum())
         ex_cells.append(np.append(o.exit_cells, -1) if p > 0 else np.asarray(o.exit_cells))
         ex_probs.append(np.append(probs, p) if p > 0 else probs)
-    room_ptr = np.zeros(nb + 1, dtype=np.int64)
-    np.cumsum(degree, out=room_ptr[1:])
-
-    def ptr(sizes: list[int]) -> NDArray[np.int64]:
-        out = np.zeros(len(sizes) + 1, dtype=np.int64)
-        np.cumsum(sizes, out=out[1:])
-        return out
-
+    room_ptr = ptr(degree)
     empty = [np.zeros(0)]
     action_ptr = ptr([o.action.shape[0] for o in models])
     sizes = np.diff(cell_ptr)
@@ -406,18 +405,16 @@ class EdgeSolution:
         indptr, indices, probs = self.csr
         n = cells.shape[0]
         rows = (cells[:, None] * N_ACTIONS + np.arange(N_ACTIONS)).reshape(-1)
-        lo = indptr[rows]
-        length = indptr[rows + 1] - lo
-        owner = np.repeat(np.arange(rows.shape[0]), length)
-        entry = lo[owner] + np.arange(int(length.sum())) - (np.cumsum(length) - length)[owner]
+        owner, entry = _gather(indptr[rows], indptr[rows + 1])
         st = self.layout.state_of(indices[entry].astype(np.int64))
         p = probs[entry]
         q_prob = np.bincount(owner, weights=p * self.prob[st], minlength=rows.shape[0])
         q_val = 1.0 + np.bincount(owner, weights=p * self.values[st], minlength=rows.shape[0])
         q_prob, q_val = q_prob.reshape(n, N_ACTIONS), q_val.reshape(n, N_ACTIONS)
         best_p = q_prob.max(axis=1)
-        key = np.where(q_prob >= best_p[:, None] - PROB_TOL, q_val, np.inf)
-        first = (q_prob >= best_p[:, None] - PROB_TOL).argmax(axis=1)
+        best = q_prob >= best_p[:, None] - PROB_TOL
+        key = np.where(best, q_val, np.inf)
+        first = best.argmax(axis=1)
         act = np.where(np.isfinite(key).any(axis=1), key.argmin(axis=1), first)
         none = best_p <= 0
         action = np.where(none, -1, act).astype(np.int8)
@@ -504,7 +501,7 @@ def solve_edge(
     nb = h.n_blocks(1)
     sizes = np.asarray(g.sizes, dtype=np.int64)
     s_some, s_all = _room_sets(stay, sizes, boc)
-    g_some, _ = _room_sets(goal, sizes, boc)
+    g_some = np.asarray(goal.any_blocks(1), dtype=bool)
     pure = s_all & ~g_some
     avoid_room = ~s_some & ~g_some
     expand = s_some & ~pure
@@ -726,14 +723,13 @@ def _walk(
     policy: NDArray[np.int8],
     start: int,
     stop: Guard,
-    csr: tuple[NDArray[np.int64], NDArray[np.int32], NDArray[np.float64]] | None = None,
+    csr: tuple[NDArray[np.int64], NDArray[np.int32], NDArray[np.float64]],
 ) -> Walk:
     """The nominal execution (no slip) of an edge policy from ``start`` to a ``stop`` cell.
 
-    The policy is deterministic and memoryless, so a cell met twice closes a cycle. Then,
-    given the slippery rows ``csr``, the walk is the policy's shortest execution instead
-    (:func:`_shortest_execution`, as the core's plans of a policy that waits for a slip);
-    without them, or when none reaches a stop cell, the walk stops there (not reached).
+    The policy is deterministic and memoryless, so a cell met twice closes a cycle. Then
+    the walk is the policy's shortest execution over the slippery rows ``csr`` instead
+    (:func:`_shortest_execution`, as the core's plans of a policy that waits for a slip).
     """
     cells, actions = [start], []
     seen = {start}
@@ -748,8 +744,6 @@ def _walk(
         if stop.has(c):
             return Walk(cells, actions, True)
         if c in seen:
-            if csr is None:
-                return Walk(cells, actions, False)
             return _shortest_execution(csr, succ, policy, start, stop)
         seen.add(c)
 
@@ -953,7 +947,7 @@ def plan_slippery(
     boc = ctx.hierarchy.block_of_cell(1)
     succ = world.successor_table()
     reach = _reachable_states(delta, q_init)
-    memo: dict[tuple[int, int, int, bool], EdgeSolution] = {}
+    memo: dict[tuple[int, int, int, bool, int], EdgeSolution] = {}
     entries: dict[int, NDArray[np.int64]] = {}
 
     def entry_cells(q: int) -> NDArray[np.int64]:
@@ -1200,8 +1194,9 @@ def plan_slippery(
         if q == task.accepting or q == task.rejecting or (c, q) in seen:
             break
         seen.add((c, q))
-    if q != task.accepting and q != task.rejecting and (c, q) in seen:
-        # the nominal execution cycles (a policy that waits for a slip): its shortest one
+    if q != task.accepting and q != task.rejecting:
+        # the nominal execution cycles (a policy that waits for a slip) or stops at a state
+        # without action: the shortest execution of the policy, if one completes the task
         found = _shortest_task_execution(
             world.transition_csr(slip), succ, policy, task, letters, start, q_init
         )
