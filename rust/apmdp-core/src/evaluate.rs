@@ -20,7 +20,7 @@ use crate::graph::{backward, prob1};
 use crate::mdp::{prefetch, Mdp, Transitions, MAX_IDS};
 use crate::product::{reserve, validate, Automaton, DENSE_LIMIT};
 use crate::stop::{collect, Interrupted, Poller, POLL_EVERY};
-use crate::vi::{solve_polled, Objective, Options, Problem, Status};
+use crate::vi::{solve_polled, Objective, Options, Problem, Status, BELOW_ONE};
 
 /// A bad argument to [`policy_chain`] or [`evaluate_policy`].
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -385,9 +385,6 @@ fn build<A: Copy + Into<i64>>(
     })
 }
 
-/// The largest `f64` below 1: what a probability below 1 that rounds to 1 is reported as.
-const BELOW_ONE: f64 = 1.0 - f64::EPSILON / 2.0;
-
 /// The success probability and expected steps of `policy` from `s0`, computed exactly on
 /// its chain ([`policy_chain`], whose arguments and errors it shares).
 ///
@@ -433,8 +430,9 @@ pub fn evaluate_policy<A: Copy + Into<i64>>(
         out.expected_steps = Some(0.0);
         return Ok(out);
     }
-    // The graph analysis of the solves, once: the chain states reaching an accepting one
-    // with positive probability, and those reaching it with probability 1.
+    // The graph analysis first (the chain states reaching an accepting one with positive
+    // probability, and those reaching it with probability 1): it decides which solve runs
+    // (each solve runs its own analysis of the chain again).
     let allowed = collect(n, &poll, |s| !chain.accepting[s] && !chain.failed[s])?;
     let reach = backward(&chain.mdp, &chain.accepting, &allowed, &poll)?;
     if !reach.seen[0] {

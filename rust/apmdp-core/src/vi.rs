@@ -27,6 +27,9 @@ pub const PAPER_FAIL_REWARD: f64 = -100.0;
 pub const PAPER_TOL: f64 = 1e-4;
 /// The paper's sweep cap.
 pub const PAPER_MAX_SWEEPS: u64 = 50;
+/// The largest `f64` below 1: what a probability that is not proven to be 1 (by the graph
+/// analysis) but rounds to 1 is reported as.
+pub(crate) const BELOW_ONE: f64 = 1.0 - f64::EPSILON / 2.0;
 /// Default tolerance of every other objective.
 pub const DEFAULT_TOL: f64 = 1e-10;
 /// Default sweep cap of every other objective.
@@ -1773,11 +1776,10 @@ fn lexicographic(
         poll,
     )?;
     // Exactly 1 only where the graph analysis proves it (rounding can reach 1.0).
-    let below_one = f64::from_bits(1.0f64.to_bits() - 1);
     for (i, &s) in order_a.iter().enumerate() {
         poll.at(i)?;
         let p = &mut prob[s as usize];
-        *p = p.min(below_one);
+        *p = p.min(BELOW_ONE);
     }
     // 2. The rows keeping the probability, and where runs end next to them.
     let slack = value_slack(opts.tol);
