@@ -106,12 +106,6 @@ def storm_steps(world: Any, formula: Formula, workdir: Path) -> tuple[float, flo
     return value, time.perf_counter() - t0
 
 
-def _timed(fn: Any) -> tuple[float, Any]:
-    t0 = time.perf_counter()
-    out = fn()
-    return time.perf_counter() - t0, out
-
-
 def bench_storm(world: Any, n: int, seed: int, repeat: int) -> dict[str, Any]:
     """Both planners end to end against Storm on ``n`` random feasible E2 tasks.
 
@@ -131,8 +125,8 @@ def bench_storm(world: Any, n: int, seed: int, repeat: int) -> dict[str, Any]:
             first: dict[str, float] = {}
             results: dict[str, Any] = {}
             for m in order:
-                first[m], results[m] = _timed(
-                    lambda m=m, text=text: apmdp.plan(world, text, method=m)
+                first[m], results[m] = best_of(
+                    1, lambda m=m, text=text: apmdp.plan(world, text, method=m)
                 )
             res = results["pmdp"]
             if res.status != "solved" or res.length == 0:

@@ -15,7 +15,7 @@ from apmdp import worlds
 from apmdp.bench import run_benchmark
 from apmdp.bench.figures import FIGURES, SLIP_FIGURE
 from apmdp.bench.files import ROW_COLUMNS, SLIP_COLUMNS, read_rows, write_rows
-from apmdp.bench.summary import SUCCESS_TOLERANCE, add_gaps, gap, summarize
+from apmdp.bench.summary import SUCCESS_TOLERANCE, add_gaps, by_task, gap, summarize
 from apmdp.cli import main
 from apmdp.errors import InvalidArgumentError
 
@@ -36,13 +36,6 @@ def slippery(request, tmp_path_factory):
     world = worlds.get(request.param)
     out = tmp_path_factory.mktemp(f"slip-{request.param}")
     return run_benchmark(world, out, n_tasks=3, seed=5, slip=SLIP, progress=False)
-
-
-def _by_task(rows):
-    out: dict[int, dict[str, dict]] = {}
-    for r in rows:
-        out.setdefault(int(r["task"]), {})[str(r["method"])] = r
-    return out
 
 
 def test_rows_have_the_policies_exact_values(slippery) -> None:
@@ -68,7 +61,7 @@ def test_rows_have_the_policies_exact_values(slippery) -> None:
 def test_gap_is_computed_from_the_rows(slippery) -> None:
     rows = read_rows(slippery.out_dir / "tasks.csv", ROW_COLUMNS + SLIP_COLUMNS)
     gaps: dict[str, list[float]] = {m: [] for m in METHODS}
-    for task in _by_task(rows).values():
+    for task in by_task(rows).values():
         opt = task["pmdp"]["expected_steps"]
         for m in METHODS:
             e = task[m]["expected_steps"]
@@ -86,7 +79,7 @@ def test_gap_is_computed_from_the_rows(slippery) -> None:
         assert g["n"] == len(gaps[m])
         assert g["median"] == pytest.approx(float(np.median(gaps[m])))
         assert g["worst"] == max(gaps[m])
-        worst_task = next(i for i, t in _by_task(rows).items() if t[m]["gap"] == g["worst"])
+        worst_task = next(i for i, t in by_task(rows).items() if t[m]["gap"] == g["worst"])
         assert g["worst_task"] == worst_task
 
 
@@ -98,7 +91,7 @@ def test_summary_fields(slippery) -> None:
     assert block["success_tolerance"] == SUCCESS_TOLERANCE
     assert set(block["methods"]) == set(METHODS)
     assert "gap" not in block["methods"]["pmdp"]
-    by = _by_task(read_rows(slippery.out_dir / "tasks.csv", ROW_COLUMNS + SLIP_COLUMNS))
+    by = by_task(read_rows(slippery.out_dir / "tasks.csv", ROW_COLUMNS + SLIP_COLUMNS))
     for m in ("apmdp", "apmdp-level0"):
         e = block["methods"][m]
         below = [

@@ -11,6 +11,8 @@ where a slip can push the robot into a forbidden cell, P-MDP's policy attains St
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -23,10 +25,16 @@ from apmdp.plan.pmdp import task_product
 from apmdp.plan.result import PlanStats
 from apmdp.plan.solver import Solver, SolverSettings
 
-stormpy = pytest.importorskip("stormpy", reason="stormpy (the oracle) is not installed")
-from test_storm_oracle_mdp import precise_environment, random_csr, to_storm  # noqa: E402
-
 SLIP = 0.2
+
+
+def _storm() -> tuple[Any, Any]:
+    """stormpy and the Storm-oracle helpers; the calling test is skipped without stormpy
+    (only the tests that ask Storm: the others run whatever is installed)."""
+    storm = pytest.importorskip("stormpy", reason="stormpy (the oracle) is not installed")
+    import test_storm_oracle_mdp as oracle
+
+    return storm, oracle
 
 
 def policy_chain(
@@ -66,16 +74,17 @@ def chain_steps(p: np.ndarray, end: np.ndarray, proper: np.ndarray) -> np.ndarra
 
 @pytest.mark.parametrize("seed", range(30))
 def test_random_mdps_agree_with_storm_and_the_policy_attains_pmax(seed: int) -> None:
+    stormpy, oracle = _storm()
     rng = np.random.default_rng(seed)
     n = int(rng.integers(3, 30))
-    sp, rp, col, prob = random_csr(rng, n)
+    sp, rp, col, prob = oracle.random_csr(rng, n)
     target = rng.random(n) < 0.15
     target[rng.integers(n)] = True
     avoid = (rng.random(n) < 0.2) & ~target
     mdp = apmdp.MDP(sp, rp, col, prob)
-    model = to_storm(sp, rp, col, prob, target, avoid)
+    model = oracle.to_storm(sp, rp, col, prob, target, avoid)
     (prop,) = stormpy.parse_properties('Pmax=? [F "goal"]')
-    env = precise_environment()
+    env = oracle.precise_environment()
     storm_p = np.array(stormpy.model_checking(model, prop, environment=env).get_value_vector())
 
     res = apmdp.solve(mdp, objective="steps", target=target, avoid=avoid)
@@ -119,12 +128,13 @@ def gap_world(lava: list[list[int]]) -> World:
 
 def storm_pmax(world: World, text: str, slip: float, tmp_path) -> float:
     """Storm's maximal probability of ``text`` from the world's start (exact method)."""
+    stormpy, oracle = _storm()
     path = tmp_path / "world.prism"
     path.write_text(world.to_prism(slip=slip))
     program = stormpy.parse_prism_program(str(path))
     (prop,) = stormpy.parse_properties(f"Pmax=? [ {parse(text).to_prism()} ]", program)
     model = stormpy.build_model(program, [prop])
-    env = precise_environment()
+    env = oracle.precise_environment()
     result = stormpy.model_checking(model, prop, environment=env)
     return float(result.get_value(model.initial_states[0]))
 

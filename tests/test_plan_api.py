@@ -131,9 +131,9 @@ def test_result_shape_and_json(e1) -> None:
     assert res.automaton_states[-1] != res.automaton_states[0]
     for phase in ("automaton", "solve", "check", "total"):
         assert res.stats.seconds[phase] >= 0.0
-    # "build" is there only when something was built: a world planned on before keeps
-    # its models in the planning context, whatever test ran first.
-    assert res.stats.seconds.get("build", 0.0) >= 0.0
+    # ("build" is there only when something was built: a world planned on before keeps
+    # its models in the planning context, whatever test ran first.)
+    assert set(res.stats.seconds) <= {"automaton", "build", "solve", "extract", "check", "total"}
     assert res.stats.backups > 0 and res.stats.backups_paper >= res.stats.backups
     data = json.loads(res.to_json())
     assert data["status"] == "solved" and data["length"] == 9

@@ -188,7 +188,7 @@ def test_pmdp_policy_evaluates_to_its_optimum(name: str, text: str) -> None:
     assert res.success_probability == 1.0
     assert res.expected_steps is not None and abs(res.expected_steps - best) <= 1e-6
     assert "probability" not in res.stats.note
-    assert res.stats.seconds["evaluate"] >= 0.0 and res.stats.sizes["evaluated_states"] >= 1
+    assert "evaluate" in res.stats.seconds and res.stats.sizes["evaluated_states"] >= 1
     doc = res.to_dict()
     assert doc["success_probability"] == 1.0 and doc["expected_steps"] == res.expected_steps
 

@@ -477,21 +477,12 @@ def test_option_models_agree_with_their_policies(e2: World) -> None:
         assert om.exit_probs[into].sum() == pytest.approx(p_in[entry].mean(), abs=1e-9)
 
 
-def all_options(world: World) -> np.ndarray:
-    """Every (room, neighbouring room) pair, in the room graph's table order."""
-    g = world.hierarchy.graph(1)
-    deg = np.asarray(g.degree, dtype=np.int64)
-    room = np.repeat(np.arange(g.n_blocks), deg)
-    local = np.arange(room.shape[0]) - np.repeat(np.cumsum(deg) - deg, deg)
-    return np.stack([room, np.asarray(g.table, dtype=np.int64)[room, local]], axis=1)
-
-
 @pytest.mark.parametrize("name", ["e1", "e2", "drone"])
 def test_core_option_models_equal_the_oracle(name: str) -> None:
     world = worlds.get(name)
     mdp = world.to_mdp(SLIP)
     boc = np.asarray(world.hierarchy.block_of_cell(1))
-    options = all_options(world)
+    options = np.asarray(world.hierarchy.graph(1).edges, dtype=np.int64)  # room, neighbour
     core = _core.option_models(mdp._core, boc.astype(np.int32), options)
     for (room, toward), got, want in zip(
         options.tolist(), core, option_models_numpy(mdp, boc, options), strict=True

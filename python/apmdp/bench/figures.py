@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from apmdp.bench.files import write_bytes_atomic
+from apmdp.bench.summary import by_task
 from apmdp.errors import MissingDependencyError
 
 __all__ = ["FIGURES", "SLIP_FIGURE", "plot_run", "plot_scaling", "plot_slip"]
@@ -101,9 +102,7 @@ def plot_run(
         plt.close(fig)
         written.append(out_dir / name)
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    by_task: dict[int, dict[str, Mapping[str, Any]]] = {}
-    for r in rows:
-        by_task.setdefault(int(r["task"]), {})[str(r["method"])] = r
+    tasks = by_task(rows)
     for ax, key, xlabel in (
         (axes[0], "seconds", "time ratio to P-MDP"),
         (axes[1], "backups", "backup ratio to P-MDP"),
@@ -113,7 +112,7 @@ def plot_run(
                 continue
             ratios = [
                 float(t[m][key]) / float(t["pmdp"][key])
-                for t in by_task.values()
+                for t in tasks.values()
                 if m in t
                 and "pmdp" in t
                 and t[m]["status"] == "solved"
@@ -162,9 +161,7 @@ def plot_slip(
         The path written.
     """
     plt = _pyplot()
-    by_task: dict[int, dict[str, Mapping[str, Any]]] = {}
-    for r in rows:
-        by_task.setdefault(int(r["task"]), {})[str(r["method"])] = r
+    tasks = by_task(rows)
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4.2))
     low, high = float("inf"), 0.0
     markers = iter("ox^sv+D*")
@@ -174,7 +171,7 @@ def plot_slip(
         marker = next(markers, "o")
         pts = [
             (float(t[baseline]["expected_steps"]), float(t[m]["expected_steps"]))
-            for t in by_task.values()
+            for t in tasks.values()
             if m in t and baseline in t and t[m].get("gap") is not None
         ]
         if pts:

@@ -66,7 +66,7 @@ ROW_COLUMNS: tuple[str, ...] = (
 #: Columns a slippery run (``slip > 0``) adds after :data:`ROW_COLUMNS`: the exact
 #: ``expected_steps`` and ``success_probability`` of the method's policy
 #: (:class:`~apmdp.plan.result.PlanResult`), the ``gap`` of its expected steps to P-MDP's
-#: optimum (:func:`apmdp.bench.summary.gap`) and ``seconds_evaluate``, the time of the exact
+#: optimum (:func:`apmdp.plan.result.gap`) and ``seconds_evaluate``, the time of the exact
 #: evaluation (not in ``seconds``).
 SLIP_COLUMNS: tuple[str, ...] = ("expected_steps", "success_probability", "gap", "seconds_evaluate")
 _INT = ("task", "min_level", "optimal_length", "length", "backups", "backups_paper", "solves")

@@ -8,12 +8,13 @@ from typing import Any
 
 import numpy as np
 
-from apmdp.errors import InvalidArgumentError
+from apmdp.plan.result import gap
 
 __all__ = [
     "PAPER_FIGURES",
     "SUCCESS_TOLERANCE",
     "add_gaps",
+    "by_task",
     "gap",
     "paper_figure",
     "slip_lines",
@@ -34,49 +35,6 @@ _METRICS = ("seconds", "backups", "backups_paper", "length")
 #: A slippery run counts a method's success probability as below the baseline's when it
 #: is lower by more than this (the issue's target: never below P-MDP's by more than 1e-9).
 SUCCESS_TOLERANCE = 1e-9
-
-
-def gap(expected_steps: float | None, optimum: float | None) -> float | None:
-    """The relative gap of a policy's expected steps to the optimum's.
-
-    Args:
-        expected_steps: the method's policy's exact expected number of steps.
-        optimum: P-MDP's (the optimum's) on the same task.
-
-    Returns:
-        ``(expected_steps - optimum) / optimum``; ``None`` unless both are finite and the
-        optimum is positive (a policy that completes the task with probability below 1
-        has no finite expectation; a benchmark's tasks are never satisfied at the start).
-
-    Raises:
-        InvalidArgumentError: either value is not a number (a bool among them), NaN or
-            negative: no expected number of steps is, so the row is broken (never a
-            silently missing gap).
-
-    >>> gap(11.0, 10.0)
-    0.1
-    >>> gap(float("inf"), 10.0) is None
-    True
-    """
-    if expected_steps is None or optimum is None:
-        return None
-    e = _expected("expected_steps", expected_steps)
-    opt = _expected("optimum", optimum)
-    if not (math.isfinite(e) and math.isfinite(opt)) or opt <= 0:
-        return None
-    return (e - opt) / opt
-
-
-def _expected(name: str, value: object) -> float:
-    """``value`` as an expected number of steps: a number in ``[0, inf]``, else an error."""
-    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.number):
-        raise InvalidArgumentError(
-            f"{name} is {value!r}, expected a number of steps (a float in [0, inf])"
-        )
-    v = float(value)
-    if math.isnan(v) or v < 0:
-        raise InvalidArgumentError(f"{name} is {v!r}, expected a number of steps in [0, inf]")
-    return v
 
 
 def add_gaps(rows: Sequence[dict[str, Any]], baseline: str = "pmdp") -> None:
@@ -121,7 +79,8 @@ def _quantiles(values: list[float]) -> dict[str, float] | None:
     return {f"q{int(q * 100)}": float(v) for q, v in zip(QUANTILES, qs, strict=True)}
 
 
-def _by_task(rows: Sequence[Mapping[str, Any]]) -> dict[int, dict[str, Mapping[str, Any]]]:
+def by_task(rows: Sequence[Mapping[str, Any]]) -> dict[int, dict[str, Mapping[str, Any]]]:
+    """The rows grouped by task index, then by method."""
     out: dict[int, dict[str, Mapping[str, Any]]] = {}
     for r in rows:
         out.setdefault(int(r["task"]), {})[str(r["method"])] = r
@@ -175,7 +134,7 @@ def summarize(
         ``count``, ``where_baseline_1``, ``tasks``) and ``faster`` (tasks it plans faster
         than the baseline, both solved).
     """
-    tasks = _by_task(rows)
+    tasks = by_task(rows)
     complete = {i: m for i, m in tasks.items() if all(x in m for x in methods)}
     per_method: dict[str, Any] = {}
     medians: dict[str, Any] = {}

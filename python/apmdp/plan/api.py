@@ -23,7 +23,7 @@ from apmdp.plan.context import context_of
 from apmdp.plan.evaluate import evaluate_from_index, format_probability
 from apmdp.plan.options import MAX_SLIP, LevelRule, Method, Objective, PlanOptions, Refine
 from apmdp.plan.pmdp import ProductPlan, plan_pmdp
-from apmdp.plan.result import Optimum, PlanResult, PlanStats, PlanStatus
+from apmdp.plan.result import Optimum, PlanResult, PlanStats, PlanStatus, gap
 from apmdp.plan.slippery import SlipperyPlan, plan_slippery
 from apmdp.plan.solver import Solver, SolverSettings
 from apmdp.plan.task import Task, TaskSpec, build_task, check_world
@@ -195,16 +195,9 @@ def plan(
     if options.optimum and stats.optimum is None:
         stats.optimum = _optimum(world, planned, start_index, start_cell, settings, options, result)
     elif stats.optimum is not None:  # the safety net's P-MDP: the gap to the result returned
-        stats.optimum = replace(stats.optimum, gap=_gap(result, stats.optimum.expected_steps))
+        best = stats.optimum.expected_steps
+        stats.optimum = replace(stats.optimum, gap=gap(result.expected_steps, best))
     return result
-
-
-def _gap(result: PlanResult, optimum: float | None) -> float | None:
-    """``result``'s relative excess of expected steps over ``optimum`` (when both finite)."""
-    mine = result.expected_steps
-    if mine is None or optimum is None or not optimum > 0:
-        return None
-    return (mine - optimum) / optimum
 
 
 def _optimum(
@@ -235,7 +228,7 @@ def _optimum(
         expected_steps=best,
         success_probability=exact.success_probability,
         status=exact.status.value,
-        gap=_gap(result, best),
+        gap=gap(result.expected_steps, best),
         seconds=time.perf_counter() - t0,
     )
 

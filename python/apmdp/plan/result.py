@@ -11,11 +11,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from apmdp.errors import InvalidArgumentError
+
 if TYPE_CHECKING:
     from apmdp.plan.check import CheckReport
     from apmdp.plan.task import Task
 
-__all__ = ["Optimum", "PathOutcome", "PathStatus", "PlanResult", "PlanStats", "PlanStatus"]
+__all__ = ["Optimum", "PathOutcome", "PathStatus", "PlanResult", "PlanStats", "PlanStatus", "gap"]
 
 Cell = tuple[int, int, int]
 
@@ -69,6 +71,49 @@ class PathOutcome:
         if self.outcome is PathStatus.FAILED:
             return f"failed at edge {self.failed_edge}"
         return str(self.outcome)
+
+
+def gap(expected_steps: float | None, optimum: float | None) -> float | None:
+    """The relative gap of a policy's expected steps to the optimum's.
+
+    Args:
+        expected_steps: the method's policy's exact expected number of steps.
+        optimum: P-MDP's (the optimum's) on the same task.
+
+    Returns:
+        ``(expected_steps - optimum) / optimum``; ``None`` unless both are finite and the
+        optimum is positive (a policy that completes the task with probability below 1
+        has no finite expectation; a benchmark's tasks are never satisfied at the start).
+
+    Raises:
+        InvalidArgumentError: either value is not a number (a bool among them), NaN or
+            negative: no expected number of steps is, so the row is broken (never a
+            silently missing gap).
+
+    >>> gap(11.0, 10.0)
+    0.1
+    >>> gap(float("inf"), 10.0) is None
+    True
+    """
+    if expected_steps is None or optimum is None:
+        return None
+    e = _expected("expected_steps", expected_steps)
+    opt = _expected("optimum", optimum)
+    if not (math.isfinite(e) and math.isfinite(opt)) or opt <= 0:
+        return None
+    return (e - opt) / opt
+
+
+def _expected(name: str, value: object) -> float:
+    """``value`` as an expected number of steps: a number in ``[0, inf]``, else an error."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.number):
+        raise InvalidArgumentError(
+            f"{name} is {value!r}, expected a number of steps (a float in [0, inf])"
+        )
+    v = float(value)
+    if math.isnan(v) or v < 0:
+        raise InvalidArgumentError(f"{name} is {v!r}, expected a number of steps in [0, inf]")
+    return v
 
 
 @dataclass(frozen=True)
