@@ -13,12 +13,12 @@ from apmdp.bench.tasks import generate_tasks
 from apmdp.env.actions import ACTIONS
 from apmdp.env.world import World
 from apmdp.mdp import MDP
-from apmdp.plan.api import EXACT_EDGES_NOTE, SEMI_MDP_NOTE
+from apmdp.plan.api import EXACT_EDGES_NOTE, FLOOR_OPTIONS_NOTE, SEMI_MDP_NOTE
 from apmdp.plan.apmdp import edge_guards_of
 from apmdp.plan.context import context_of
 from apmdp.plan.evaluate import evaluate_from_index
 from apmdp.plan.result import PathStatus, PlanResult, PlanStats
-from apmdp.plan.slippery import build_world_options, plan_slippery
+from apmdp.plan.slippery import EdgeSolution, build_world_options, plan_slippery, solve_edge
 from apmdp.plan.task import Task
 from plan_tasks import gauntlet_world
 
@@ -28,9 +28,11 @@ SEMI_MDP = "semi-MDPs over room options"
 
 def on_semi_mdp_route(res: PlanResult) -> bool:
     """The plan came from the edges' semi-MDPs, and its note and levels agree on whether
-    some room stayed abstract (level 1) or every room was expanded (level 0)."""
-    abstract = res.stats.levels_used.get("1", 0) >= 1
-    if abstract:
+    some floor stayed abstract (level 2), some room (level 1) or every room was expanded
+    (level 0)."""
+    if res.stats.levels_used.get("2", 0) >= 1:
+        return res.stats.note.startswith(FLOOR_OPTIONS_NOTE)
+    if res.stats.levels_used.get("1", 0) >= 1:
         return res.stats.note.startswith(SEMI_MDP_NOTE)
     return res.stats.note.startswith(EXACT_EDGES_NOTE) and res.stats.levels_used.get("0", 0) >= 1
 
@@ -293,10 +295,12 @@ def test_the_policy_acts_wherever_its_chain_goes(name: str, text: str) -> None:
 def test_never_less_safe_and_close_to_the_optimum_on_e2(e2: World) -> None:
     tasks = generate_tasks(e2, 16, seed=7).tasks
     gaps = []
+    floors = 0
     for t in tasks:
         p = apmdp.plan(e2, t.formula, method="pmdp", slip=SLIP)
         a = apmdp.plan(e2, t.formula, method="apmdp", slip=SLIP)
         assert a.solved and a.check is not None and a.check.ok
+        floors += a.stats.levels_used.get("2", 0) >= 1
         if p.success_probability == 1.0:
             assert a.success_probability is not None
             assert a.success_probability >= 1.0 - 1e-9
@@ -306,6 +310,7 @@ def test_never_less_safe_and_close_to_the_optimum_on_e2(e2: World) -> None:
             gaps.append(a.expected_steps / p.expected_steps - 1)
     assert len(gaps) == len(tasks)
     assert float(np.median(gaps)) <= 0.05 and max(gaps) <= 0.15
+    assert floors >= 8  # most of these plans kept some floor abstract in some edge
 
 
 def test_the_path_is_chosen_on_refined_values(e2: World) -> None:
@@ -326,7 +331,14 @@ def test_levels_and_note_say_what_was_abstracted(e1: World, e2: World) -> None:
     assert small.stats.levels_used == {"0": 1}
     assert small.stats.note == EXACT_EDGES_NOTE
     big = apmdp.plan(e2, "F room_30", slip=SLIP)
-    assert big.stats.levels_used.get("1", 0) >= 1 and big.stats.note == SEMI_MDP_NOTE
+    # the route's floors are refined (level 1), floor 2 stays abstract in the first solve
+    assert big.stats.levels_used == {"2": 1, "1": 1} and big.stats.note == FLOOR_OPTIONS_NOTE
+    # refined, the route's neighbours inside the abstract floor 2 are expanded too (they
+    # chose no room option to follow): 42.79 expected steps, P-MDP's 42.02 (54.44 before:
+    # the route's cells exploited those rooms' averaged values)
+    best = apmdp.plan(e2, "F room_30", method="pmdp", slip=SLIP)
+    assert big.expected_steps is not None and best.expected_steps is not None
+    assert big.expected_steps <= best.expected_steps * 1.03
     # options_reused: none while this call builds the options; the used ones after
     built = big.stats.sizes.get("options_built", 0)
     assert built == 0 or big.stats.sizes["options_reused"] == 0
@@ -477,12 +489,15 @@ def test_option_models_agree_with_their_policies(e2: World) -> None:
         assert om.exit_probs[into].sum() == pytest.approx(p_in[entry].mean(), abs=1e-9)
 
 
+@pytest.mark.parametrize("level", [1, 2])
 @pytest.mark.parametrize("name", ["e1", "e2", "drone"])
-def test_core_option_models_equal_the_oracle(name: str) -> None:
+def test_core_option_models_equal_the_oracle(name: str, level: int) -> None:
+    # level 1: every room toward each neighbouring room; level 2: every floor toward each
+    # neighbouring floor (the same local models, one level up)
     world = worlds.get(name)
     mdp = world.to_mdp(SLIP)
-    boc = np.asarray(world.hierarchy.block_of_cell(1))
-    options = np.asarray(world.hierarchy.graph(1).edges, dtype=np.int64)  # room, neighbour
+    boc = np.asarray(world.hierarchy.block_of_cell(level))
+    options = np.asarray(world.hierarchy.graph(level).edges, dtype=np.int64)  # block, neighbour
     core = _core.option_models(mdp._core, boc.astype(np.int32), options)
     for (room, toward), got, want in zip(
         options.tolist(), core, option_models_numpy(mdp, boc, options), strict=True
@@ -508,7 +523,7 @@ def test_world_options_hold_every_rooms_options(e1: World) -> None:
     assert wo.n_options == int(g.degree.sum()) == g.edges.shape[0]
     assert np.array_equal(np.sort(wo.cells), np.arange(e1.n_cells))
     for o in range(wo.n_options):
-        r = int(wo.room[o])
+        r = int(wo.block[o])
         assert int(wo.toward[o]) == int(g.table[r, int(wo.local[o])])
         cells, act = wo.cells_of(np.array([o]))
         assert np.array_equal(np.sort(cells), np.asarray(e1.room_cells(r)))
@@ -516,6 +531,104 @@ def test_world_options_hold_every_rooms_options(e1: World) -> None:
         lo, hi = wo.exit_ptr[o], wo.exit_ptr[o + 1]
         assert wo.exit_probs[lo:hi].sum() == pytest.approx(1.0, abs=1e-9)
     assert context_of(e1).world_options(SLIP)[0].n_options == wo.n_options
+
+
+def test_world_options_hold_every_floors_options(e2: World) -> None:
+    wo = build_world_options(e2, SLIP, 2)
+    g = e2.hierarchy.graph(2)
+    foc = np.asarray(e2.hierarchy.block_of_cell(2))
+    assert wo.level == 2 and wo.n_options == int(g.degree.sum()) == g.edges.shape[0] == 10
+    for o in range(wo.n_options):
+        f = int(wo.block[o])
+        assert int(wo.toward[o]) == int(g.table[f, int(wo.local[o])])
+        cells, act = wo.cells_of(np.array([o]))
+        assert np.array_equal(cells, np.flatnonzero(foc == f))
+        assert np.array_equal(wo.actions_at(cells, np.full(cells.shape[0], wo.local[o])), act)
+        assert (act >= 0).all()  # every cell of a floor can leave it, toward either side
+        lo, hi = wo.exit_ptr[o], wo.exit_ptr[o + 1]
+        exits = wo.exit_cells[lo:hi]
+        assert (exits >= 0).all() and (foc[exits] == wo.toward[o]).all()
+        assert wo.exit_probs[lo:hi].sum() == pytest.approx(1.0, abs=1e-9)
+    # kept beside the rooms' options of the same slip
+    ctx = context_of(e2)
+    assert ctx.world_options(SLIP, 2)[0].n_options == wo.n_options
+    assert ctx.world_options(SLIP)[0].level == 1
+
+
+def first_edge(world: World, text: str, stats: PlanStats) -> EdgeSolution:
+    """The semi-MDP of ``text``'s first automaton edge from the start, solved."""
+    task = apmdp.task(world, text)
+    ctx = context_of(world)
+    letters = ctx.cell_letters(task.propositions)
+    guards = edge_guards_of(ctx, ctx.edges(letters, task.delta), task, letters)
+    goal, stay = guards(task.q_after(world.start_index), task.accepting)
+    boc = world.hierarchy.block_of_cell(1)
+    return solve_edge(
+        ctx,
+        world,
+        SLIP,
+        goal,
+        stay,
+        start_room=int(boc[world.start_index]),
+        extra=np.zeros(0, np.int64),
+        stats=stats,
+    )
+
+
+def test_a_floor_kept_abstract_is_one_state_that_acts_by_its_option(e2: World) -> None:
+    # "F room_30" from floor 0: rooms 0 (the start) and 29 (the goal, floor 4) are
+    # expanded, floors 1, 3 and 5 lie beside them; floor 2 alone is one state.
+    ctx = context_of(e2)
+    foc = np.asarray(e2.hierarchy.block_of_cell(2))
+    stats = PlanStats("apmdp", "steps")
+    sol = first_edge(e2, "F room_30", stats)
+    lay = sol.layout
+    assert sol.level == 2 and stats.levels_used == {"2": 1}
+    assert np.flatnonzero(lay.floor_state >= 0).tolist() == [2]
+    state = int(lay.floor_state[2])
+    assert (lay.dense[foc == 2] == state).all() and (lay.dense[foc != 2] != state).all()
+    # the floor's rooms have no state of their own
+    rooms = np.flatnonzero(e2.hierarchy.ancestors(1, 2) == 2)
+    assert (lay.room_state[rooms] == state).all()
+    # every cell of the floor acts by the floor option the state chose
+    wf = ctx.world_options(SLIP, 2)[0]
+    local = sol.floor_choice[2]
+    cells, act = wf.cells_of(np.array([wf.block_ptr[2] + local]))
+    assert np.array_equal(sol.cell_policy[cells], act)
+    assert int(wf.toward[wf.block_ptr[2] + local]) == 3  # up, toward the goal's floor
+    # the floor's value is its option's mean steps plus the average over its exits
+    o = int(wf.block_ptr[2] + local)
+    lo, hi = wf.exit_ptr[o], wf.exit_ptr[o + 1]
+    after = sol.values[lay.state_of(wf.exit_cells[lo:hi])]
+    want = wf.mean_steps[o] + float(wf.exit_probs[lo:hi] @ after)
+    assert sol.values[state] == pytest.approx(want, abs=1e-4) and sol.prob[state] == 1.0
+
+
+def test_no_floor_beside_an_expanded_room_is_kept_abstract(e2: World) -> None:
+    # A floor's option averages over its entry cells: a cell beside it that chooses its
+    # move could step in and back out "elsewhere on average" (before this rule, "F room_30"
+    # was planned at 355.98 expected steps against P-MDP's 42.02: its route's cells stepped
+    # up into an abstract floor 5 and straight back down, waiting for a slip).
+    foc = np.asarray(e2.hierarchy.block_of_cell(2))
+    for text in ("F room_30", "F (room_5 & F room_20)", "F cell_1_18_2 & F room_18"):
+        sol = first_edge(e2, text, PlanStats("apmdp", "steps"))
+        expanded_floors = set(foc[sol.layout.expanded].tolist())
+        for f in np.flatnonzero(sol.layout.floor_state >= 0).tolist():
+            near = set(e2.hierarchy.graph(2).table[f, : e2.hierarchy.graph(2).degree[f]].tolist())
+            assert f not in expanded_floors and not (near & expanded_floors), (text, f)
+
+
+def test_a_policy_through_abstract_floors_evaluates_to_storms_value(e2: World) -> None:
+    # the hierarchical policy with a floor kept abstract, exported as a DTMC on the
+    # product: Storm's probability and expected steps are the exact evaluation's
+    from test_plan_evaluate import policy_chain, storm_value
+
+    res = apmdp.plan(e2, "F cell_1_18_2 & F room_18", slip=SLIP)
+    assert res.stats.levels_used.get("2", 0) >= 1 and on_semi_mdp_route(res)
+    assert res.task is not None and res.policy is not None and res.expected_steps is not None
+    p, steps = storm_value(policy_chain(e2, res.task, res.policy, e2.start_index, slip=SLIP))
+    assert abs(p - 1.0) <= 1e-6 and abs(steps - res.expected_steps) <= 1e-6 * steps
+    assert missing_actions(e2, res, SLIP) == []
 
 
 def pit_world(width: int) -> World:
@@ -601,10 +714,12 @@ def test_options_are_kept_per_world_and_slip(e2: World) -> None:
     ctx = context_of(e2)
     first = apmdp.plan(e2, "F cell_18_16_5", slip=0.15)
     again = apmdp.plan(e2, "F cell_3_3_7", slip=0.15)
-    n = int(e2.hierarchy.graph(1).degree.sum())
-    assert first.stats.sizes.get("options_built", 0) in (0, n)
+    rooms = int(e2.hierarchy.graph(1).degree.sum())
+    floors = int(e2.hierarchy.graph(2).degree.sum())
+    assert first.stats.sizes.get("options_built", 0) in (0, rooms, rooms + floors)
     assert again.stats.sizes["options_built"] == 0 and again.stats.sizes["options_reused"] > 0
-    assert ctx.world_options(0.15)[1] == 0
+    assert ctx.world_options(0.15)[1] == 0 and ctx.world_options(0.15, 2)[1] == 0
+    assert ctx.world_options(0.15, 2)[0].n_options == floors
 
 
 def test_semi_mdp_matrix_is_an_mdp() -> None:
@@ -679,8 +794,8 @@ def test_core_semi_mdp_equals_a_row_by_row_assembly(e1: World) -> None:
     dense = np.maximum(room_state.astype(np.int32), 1)[boc]
     dense[expanded] = base + np.arange(expanded.shape[0], dtype=np.int32)
     dense[np.flatnonzero(boc == 5)[0]] = 0
-    used = np.flatnonzero(np.isin(wo.room, pure[1:]))  # room 0 has no option: one failure row
-    rs = room_state[wo.room[used]]
+    used = np.flatnonzero(np.isin(wo.block, pure[1:]))  # room 0 has no option: one failure row
+    rs = room_state[wo.block[used]]
     args = (wo.exit_ptr, wo.exit_cells, wo.exit_probs, wo.mean_steps, expanded, follows)
     model = MDP._wrap(_core.semi_mdp(e1.to_mdp(slip)._core, dense, base, used, rs, *args))
     want, costs = _semi_mdp_by_rows(e1, dense, base, used, rs, expanded, follows, slip)

@@ -423,7 +423,9 @@ def _plan(
     elif _semi_mdp(options):
         stats.note = SEMI_MDP_NOTE
         found = _plan_slippery(world, data, start, slip, stats, options)  # None: says why
-        if found is not None and not stats.levels_used.get("1"):
+        if found is not None and stats.levels_used.get("2"):
+            stats.note = FLOOR_OPTIONS_NOTE
+        elif found is not None and not stats.levels_used.get("1"):
             stats.note = EXACT_EDGES_NOTE
     if found is None and options.method is not Method.PMDP:
         rule = LevelRule.LEVEL0 if _semi_mdp(options) else options.effective_level_rule
@@ -494,6 +496,11 @@ def _plan(
 
 #: ``stats.note`` of a plan whose edges were solved as semi-MDPs.
 SEMI_MDP_NOTE = "slippery world: AP-MDP's edges solved as semi-MDPs over room options (level 1)"
+#: ``stats.note`` of a semi-MDP plan some of whose edges kept a floor abstract.
+FLOOR_OPTIONS_NOTE = (
+    "slippery world: AP-MDP's edges solved as semi-MDPs over room and floor options "
+    "(levels 1 and 2)"
+)
 #: ``stats.note`` of a semi-MDP plan none of whose edges kept a room abstract.
 EXACT_EDGES_NOTE = (
     "slippery world: AP-MDP's edges solved on their cells, every room expanded (level 0)"

@@ -16,9 +16,9 @@ planning call on the world:
 - a few sets of blocks (a floor) as local level-0 models (:class:`LocalRegion`), for the
   level-0 sub-problems that stay in them (kept up to :data:`REGION_STATES` states; a
   larger one is not kept),
-- per slip probability, every room's options toward its neighbours with their models
-  (:class:`~apmdp.plan.slippery.WorldOptions`), kept in an LRU bounded by their bytes
-  (:data:`OPTION_BYTES`; the latest is kept whatever its size).
+- per slip probability, every room's options toward its neighbours with their models,
+  and every floor's (:class:`~apmdp.plan.slippery.WorldOptions`), kept in an LRU bounded
+  by their bytes (:data:`OPTION_BYTES`; the latest two are kept whatever their size).
 
 Nothing here is proportional to the world per cached room: a room's local model indexes
 only its own cells and rim. A context is found with :func:`context_of`; contexts of at
@@ -89,7 +89,8 @@ CHILDREN_BYTES = 1 << 26
 #: Local states kept in the cache of block sets' local models (a larger model on its own
 #: is not kept: the planning call that asked for it keeps it while it runs).
 REGION_STATES = 1 << 23
-#: Bytes of option models kept (rooms' options, over every slip probability asked about).
+#: Bytes of option models kept (rooms' and floors' options, over every slip probability
+#: asked about).
 OPTION_BYTES = 1 << 28
 #: Cells per chunk when a block set's local model is built (bounds its temporaries).
 REGION_CHUNK = 1 << 20
@@ -300,7 +301,9 @@ class PlanningContext:
         self._regions: LRU[tuple[int, bytes], LocalRegion] = LRU(
             None, REGION_STATES, keep=0, lock=lock
         )
-        self._options: LRU[float, WorldOptions] = LRU(None, OPTION_BYTES, keep=1, lock=lock)
+        self._options: LRU[tuple[float, int], WorldOptions] = LRU(
+            None, OPTION_BYTES, keep=2, lock=lock
+        )
         # Per thread: a planning call reads the builds of its own thread only, also when
         # other threads plan on the same world (and build into the shared caches) meanwhile.
         self._built = threading.local()
@@ -437,22 +440,24 @@ class PlanningContext:
         self._add_build(time.perf_counter() - t0)
         return got
 
-    def world_options(self, slip: float) -> tuple[WorldOptions, int]:
-        """Every room's options toward its neighbours on the world moving with ``slip``.
+    def world_options(self, slip: float, level: int = 1) -> tuple[WorldOptions, int]:
+        """Every block's options toward its neighbours on the world moving with ``slip``.
 
-        Built on first use (:func:`~apmdp.plan.slippery.build_world_options`) and kept
-        (an LRU over slip probabilities, by bytes: :data:`OPTION_BYTES`, the latest kept
-        whatever its size).
+        The rooms' options (``level`` 1) or the floors' (``level`` 2). Built on first use
+        (:func:`~apmdp.plan.slippery.build_world_options`) and kept (an LRU over slip
+        probabilities and levels, by bytes: :data:`OPTION_BYTES`, the latest two kept
+        whatever their size: the rooms' and the floors' of one slip).
 
         Returns:
             The options, and the number of options this call built (0 when kept).
         """
-        got = self._options.get(slip)
+        key = (float(slip), int(level))
+        got = self._options.get(key)
         if got is not None:
             return got, 0
         t0 = time.perf_counter()
-        built = build_world_options(self._alive(), slip)
-        got = self._options.put(slip, built, built.nbytes)
+        built = build_world_options(self._alive(), slip, level)
+        got = self._options.put(key, built, built.nbytes)
         self._add_build(time.perf_counter() - t0)
         return got, built.n_options
 

@@ -1,4 +1,4 @@
-"""AP-MDP on slippery worlds: room options, one semi-MDP per automaton edge, and the policy.
+"""AP-MDP on slippery worlds: room and floor options, a semi-MDP per automaton edge, the policy.
 
 A slippery world's moves do not always end where they aim, so an abstract action "go to
 the next room" is not deterministic. It is an *option* instead (:class:`WorldOptions`):
@@ -7,8 +7,10 @@ cells one move outside as terminals) is solved for a policy that leaves into tha
 (maximal probability first, then fewest expected steps), and its *model* is kept: the
 expected steps and the distribution of the cell where it leaves, from the uniform
 distribution over the room's entry cells (the core's ``option_models``, one call for every
-room and neighbour). Option models are functions of the world and the slip only: the
-planning context keeps them (:meth:`PlanningContext.world_options`).
+room and neighbour). One level up, every floor has the same options toward each of its
+neighbouring floors (the floor's local model: its cells, and its rim as terminals). Option
+models are functions of the world and the slip only: the planning context keeps them
+(:meth:`PlanningContext.world_options`).
 
 An automaton edge ``q -> q2`` (goal cells G, stay cells S) is then a hybrid semi-MDP
 (:func:`solve_edge`):
@@ -18,20 +20,26 @@ An automaton edge ``q -> q2`` (goal cells G, stay cells S) is then a hybrid semi
 - G cells are the target and cells in neither S nor G the failure (absorbing);
 - every other room ("mixed": a landmark's room, a single goal cell's room), a pure room
   one of whose options may end on a failure cell, and the start's room, is expanded into
-  its S cells, each with the world's six slippery rows.
+  its S cells, each with the world's six slippery rows;
+- a floor all of whose rooms, and all of whose neighbouring floors' rooms, are pure stay
+  rooms is one abstract state instead, whose actions are its floor options
+  (:func:`_collapsed_floors`). The neighbours' condition keeps a cell that chooses its
+  move away from an abstract floor: a floor's option averages over its entry cells, so
+  such a cell could step in and back out "elsewhere on average", an exit the real walk,
+  back where it stepped in, never takes.
 
 It is solved over all its states (for the task's first edge: over the rooms a run from the
 start can reach), so its policy is defined wherever the robot can be. It is then solved
 again around its nominal route: the route's rooms expanded, their pure neighbours
 following their chosen option cell by cell (else the expanded cells exploit the rooms'
-averaged values: the route slips into a room "cheap on average" whose option leads back).
-In a pure stay
-room the chosen option's action at every cell, in an expanded room the semi-MDP's own
-action, and at a cell the automaton can enter ``q`` on without it being a stay cell (the
-start, a goal cell read twice) the action of a one-step look-ahead on the semi-MDP's
-values. :func:`plan_slippery` composes these policies over the automaton's states into
-the hierarchical policy over (cell, automaton state) and reports its nominal execution
-(no slip) as the plan.
+averaged values: the route slips into a room "cheap on average" whose option leads back);
+a floor the route passes, or one beside it, is not abstract then. The edge's policy is, in
+a pure stay room (a floor kept abstract), the chosen option's (floor option's) action at
+every cell; in an expanded room the semi-MDP's own action; and at a cell the automaton can
+enter ``q`` on without it being a stay cell (the start, a goal cell read twice) the action
+of a one-step look-ahead on the semi-MDP's values. :func:`plan_slippery` composes these
+policies over the automaton's states into the hierarchical policy over (cell, automaton
+state) and reports its nominal execution (no slip) as the plan.
 """
 
 from __future__ import annotations
@@ -138,42 +146,46 @@ def lexicographic(
 
 @dataclass(frozen=True)
 class WorldOptions:
-    """Every room's options toward each of its neighbouring rooms, side by side.
+    """Every block's options toward each of its neighbouring blocks, at one level, side by side.
 
-    Option ``o`` belongs to room ``room[o]`` (options in room order: room ``r``'s are
-    ``room_ptr[r]:room_ptr[r + 1]``, in the order of its neighbours).
+    The blocks are the rooms (``level`` 1) or the floors (``level`` 2). Option ``o``
+    belongs to block ``block[o]`` (options in block order: block ``b``'s are
+    ``block_ptr[b]:block_ptr[b + 1]``, in the order of its neighbours in the level's block
+    graph).
 
     Attributes:
         slip: the slip probability they were built for.
-        room_ptr: int64[n_rooms + 1], each room's options.
-        cells: int64[n_cells], the cells grouped by room (each room's ascending).
-        cell_ptr: int64[n_rooms + 1], each room's cells in ``cells``.
-        room: int64[k], the room of each option.
-        local: int64[k], the option's index among its room's.
-        toward: int64[k], the neighbouring room it leaves into.
-        mean_steps: f64[k], expected steps until the option ends (leaves the room), from
-            the uniform distribution over the room's entry cells.
+        level: the level of the blocks (1: rooms, 2: floors).
+        block_ptr: int64[n_blocks + 1], each block's options.
+        cells: int64[n_cells], the cells grouped by block (each block's ascending).
+        cell_ptr: int64[n_blocks + 1], each block's cells in ``cells``.
+        block: int64[k], the block of each option.
+        local: int64[k], the option's index among its block's.
+        toward: int64[k], the neighbouring block it leaves into.
+        mean_steps: f64[k], expected steps until the option ends (leaves the block), from
+            the uniform distribution over the block's entry cells.
         p_stuck: f64[k], the probability of reaching a cell where the option has no
             action (from the same distribution).
-        action: int8, each option's action at each cell of its room (-1 where it cannot
-            leave into its block): option ``o``'s are ``action[action_ptr[o]:
-            action_ptr[o + 1]]``, aligned with its room's cells.
+        action: int8, each option's action at each cell of its block (-1 where it cannot
+            leave into its neighbour): option ``o``'s are ``action[action_ptr[o]:
+            action_ptr[o + 1]]``, aligned with its block's cells.
         action_ptr: int64[k + 1].
         exit_ptr: int64[k + 1], option ``o``'s exits are ``exit_cells[exit_ptr[o]:
             exit_ptr[o + 1]]``.
-        exit_cells: int64, cells outside the room where an option ends; -1 (last, if
+        exit_cells: int64, cells outside the block where an option ends; -1 (last, if
             any) for the mass that reaches a cell without action.
         exit_probs: f64, their probabilities (from the same uniform distribution).
-        cell_base: int64[n_cells], each cell's entry in ``action`` under its room's first
-            option; under the room's option ``j`` it is ``cell_base + j * cell_stride``.
-        cell_stride: int64[n_cells], the number of cells of each cell's room.
+        cell_base: int64[n_cells], each cell's entry in ``action`` under its block's first
+            option; under the block's option ``j`` it is ``cell_base + j * cell_stride``.
+        cell_stride: int64[n_cells], the number of cells of each cell's block.
     """
 
     slip: float
-    room_ptr: NDArray[np.int64]
+    level: int
+    block_ptr: NDArray[np.int64]
     cells: NDArray[np.int64]
     cell_ptr: NDArray[np.int64]
-    room: NDArray[np.int64]
+    block: NDArray[np.int64]
     local: NDArray[np.int64]
     toward: NDArray[np.int64]
     mean_steps: NDArray[np.float64]
@@ -189,7 +201,7 @@ class WorldOptions:
     @property
     def n_options(self) -> int:
         """Number of options."""
-        return int(self.room.shape[0])
+        return int(self.block.shape[0])
 
     @property
     def nbytes(self) -> int:
@@ -197,10 +209,10 @@ class WorldOptions:
         return sum(
             int(a.nbytes)
             for a in (
-                self.room_ptr,
+                self.block_ptr,
                 self.cells,
                 self.cell_ptr,
-                self.room,
+                self.block,
                 self.local,
                 self.toward,
                 self.mean_steps,
@@ -216,40 +228,45 @@ class WorldOptions:
         )
 
     def cells_of(self, options: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int8]]:
-        """The cells of the options' rooms and each option's action there (concatenated)."""
+        """The cells of the options' blocks and each option's action there (concatenated)."""
         owner, entry = _gather(self.action_ptr[options], self.action_ptr[options + 1])
-        first = self.cell_ptr[self.room[options]]
+        first = self.cell_ptr[self.block[options]]
         offset = entry - self.action_ptr[options][owner]
         return self.cells[first[owner] + offset], self.action[entry]
 
-    def room_cells(self, rooms: NDArray[np.int64]) -> NDArray[np.int64]:
-        """The cells of ``rooms`` (concatenated, each room's ascending)."""
-        _, entry = _gather(self.cell_ptr[rooms], self.cell_ptr[rooms + 1])
+    def block_cells(self, blocks: NDArray[np.int64]) -> NDArray[np.int64]:
+        """The cells of ``blocks`` (concatenated, each block's ascending)."""
+        _, entry = _gather(self.cell_ptr[blocks], self.cell_ptr[blocks + 1])
         return self.cells[entry]
 
+    def actions_at(self, cells: NDArray[np.int64], local: NDArray[np.int64]) -> NDArray[np.int8]:
+        """Each of ``cells``' action under its block's option number ``local`` (per cell)."""
+        return self.action[self.cell_base[cells] + local * self.cell_stride[cells]]
 
-def build_world_options(world: World, slip: float) -> WorldOptions:
-    """Every room's options toward each of its neighbouring rooms, with their models.
 
-    One call into the core (``option_models``: the rooms' local models solved with the
+def build_world_options(world: World, slip: float, level: int = 1) -> WorldOptions:
+    """Every block's options toward each of its neighbouring blocks, with their models.
+
+    One call into the core (``option_models``: the blocks' local models solved with the
     lexicographic ``steps`` objective and the exit distributions propagated, in parallel).
 
     Args:
         world: the world.
         slip: the slip probability (> 0).
+        level: the blocks' level (1: rooms, 2: floors; at most the hierarchy's top).
 
     Returns:
         The :class:`WorldOptions`.
     """
     h = world.hierarchy
-    g = h.graph(1)
-    boc = np.asarray(h.block_of_cell(1))
+    g = h.graph(level)
+    boc = np.asarray(h.block_of_cell(level))
     nb = g.n_blocks
     table, degree = g.table, np.asarray(g.degree, dtype=np.int64)
-    room = np.repeat(np.arange(nb, dtype=np.int64), degree)
-    local = np.arange(room.shape[0]) - np.repeat(np.cumsum(degree) - degree, degree)
-    toward = np.asarray(table, dtype=np.int64)[room, local]
-    pairs = np.ascontiguousarray(np.stack([room, toward], axis=1), dtype=np.int64)
+    block = np.repeat(np.arange(nb, dtype=np.int64), degree)
+    local = np.arange(block.shape[0]) - np.repeat(np.cumsum(degree) - degree, degree)
+    toward = np.asarray(table, dtype=np.int64)[block, local]
+    pairs = np.ascontiguousarray(np.stack([block, toward], axis=1), dtype=np.int64)
     models = _core.option_models(
         world.to_mdp(slip)._core, np.ascontiguousarray(boc, dtype=np.int32), pairs
     )
@@ -272,19 +289,20 @@ def build_world_options(world: World, slip: float) -> WorldOptions:
             probs = probs * ((1.0 - p) / probs.sum())
         ex_cells.append(np.append(o.exit_cells, -1) if p > 0 else np.asarray(o.exit_cells))
         ex_probs.append(np.append(probs, p) if p > 0 else probs)
-    room_ptr = ptr(degree)
+    block_ptr = ptr(degree)
     empty = [np.zeros(0)]
     action_ptr = ptr([o.action.shape[0] for o in models])
     sizes = np.diff(cell_ptr)
     rank = np.empty(cells.shape[0], dtype=np.int64)
     rank[cells] = np.arange(cells.shape[0])
-    cell_base = action_ptr[room_ptr[boc]] + rank - cell_ptr[boc]
+    cell_base = action_ptr[block_ptr[boc]] + rank - cell_ptr[boc]
     return WorldOptions(
         float(slip),
-        room_ptr,
+        int(level),
+        block_ptr,
         cells,
         cell_ptr,
-        room,
+        block,
         local.astype(np.int64),
         toward,
         np.array([o.mean_steps for o in models], dtype=np.float64),
@@ -327,15 +345,18 @@ class EdgeLayout:
     """How the cells map to the states of an edge's semi-MDP.
 
     State :data:`TARGET` is a goal cell reached, :data:`FAILURE` a cell in neither guard,
-    then one state per pure stay room (``room_state``), then one per stay cell of an
-    expanded room (``expanded``, sorted, from state ``base`` on); the cells of rooms left
-    out (not reached from the start) count as failures. ``dense`` is the state of every
-    cell (int32, as the core's ``semi_mdp`` reads it).
+    then one state per pure stay room, then one per collapsed floor (``floor_state``), then
+    one per stay cell of an expanded room (``expanded``, sorted, from state ``base`` on);
+    the cells of rooms left out (not reached from the start) count as failures.
+    ``room_state`` is the abstract state each room's cells become (its own, its floor's,
+    or -1: none); ``dense`` is the state of every cell (int32, as the core's ``semi_mdp``
+    reads it).
     """
 
     goal: Guard
     stay: Guard
     room_state: NDArray[np.int64]
+    floor_state: NDArray[np.int64]
     expanded: NDArray[np.int64]
     base: int
     dense: NDArray[np.int32]
@@ -347,14 +368,15 @@ class EdgeLayout:
         stay: Guard,
         boc: NDArray[np.integer],
         room_state: NDArray[np.int64],
+        floor_state: NDArray[np.int64],
         expanded: NDArray[np.int64],
     ) -> EdgeLayout:
-        """The layout with pure rooms ``room_state`` (-1: none) and ``expanded`` cells."""
-        base = 2 + int((room_state >= 0).sum())
+        """The layout with abstract rooms ``room_state`` (-1: none) and ``expanded`` cells."""
+        base = 2 + int(np.unique(room_state[room_state >= 0]).shape[0])
         dense = np.maximum(room_state.astype(np.int32), FAILURE)[boc]
         dense[expanded] = base + np.arange(expanded.shape[0], dtype=np.int32)
         dense[goal.mask] = TARGET
-        return cls(goal, stay, room_state, expanded, base, dense)
+        return cls(goal, stay, room_state, floor_state, expanded, base, dense)
 
     @property
     def n_states(self) -> int:
@@ -379,7 +401,9 @@ class EdgeSolution:
             has none: outside the stay cells, except the look-ahead cells).
         csr: the world's slippery rows (for the look-ahead).
         choice: per pure stay room, the index of the option its state chose.
-        exact: no room is abstract (every state is a cell, a goal or the failure).
+        floor_choice: per collapsed floor, the index of the floor option its state chose.
+        level: the highest level kept abstract (0: every room expanded, the semi-MDP is
+            the cells' own MDP; 1: some room is one state; 2: some floor is).
     """
 
     layout: EdgeLayout
@@ -388,7 +412,13 @@ class EdgeSolution:
     cell_policy: NDArray[np.int8]
     csr: tuple[NDArray[np.int64], NDArray[np.int32], NDArray[np.float64]]
     choice: dict[int, int]
-    exact: bool
+    floor_choice: dict[int, int]
+    level: int
+
+    @property
+    def exact(self) -> bool:
+        """No room is abstract (every state is a cell, a goal or the failure)."""
+        return self.level == 0
 
     def lookahead(
         self, cells: NDArray[np.int64]
@@ -524,7 +554,7 @@ def solve_edge(
         pure[start_room], expand[start_room] = False, True
     wo, n_built = ctx.world_options(slip)
     # the candidates' options
-    cand = np.flatnonzero(pure[wo.room])
+    cand = np.flatnonzero(pure[wo.block])
     # A pure room one of whose options may end on a failure cell is expanded: its cells
     # choose their own moves there (an option does not tell a failure from another room).
     e_own, e_at = _gather(wo.exit_ptr[cand], wo.exit_ptr[cand + 1])
@@ -533,7 +563,7 @@ def solve_edge(
     fails = np.zeros(ex.shape[0], dtype=bool)
     fails[real] = ~stay.at(ex[real]) & ~goal.at(ex[real])
     if fails.any():
-        risky = np.unique(wo.room[cand[e_own[fails]]])
+        risky = np.unique(wo.block[cand[e_own[fails]]])
         pure[risky], expand[risky] = False, True
     if corridor is not None:
         more = np.zeros(nb, dtype=bool)
@@ -545,18 +575,32 @@ def solve_edge(
         keys = np.array(sorted(fixed), dtype=np.int64)
         fixed_rooms[keys] = pure[keys]
         pure &= ~fixed_rooms
+    # A floor all of whose rooms are pure is one state instead, its floor options as rows.
+    floors = _collapsed_floors(ctx, slip, pure, goal, stay)
+    wf = floors.options
+    n_floor = int(floors.floors.shape[0])
+    room_state = np.full(nb, -1, dtype=np.int64)
+    floor_state = np.full(h.n_blocks(2) if h.top >= 2 else 0, -1, dtype=np.int64)
+    if n_floor:
+        floor_of = h.ancestors(1, 2)
+        in_floor = np.zeros(floor_state.shape[0], dtype=bool)
+        in_floor[floors.floors] = True
+        pure &= ~in_floor[floor_of]
     pure_rooms = np.flatnonzero(pure)
     n_pure = int(pure_rooms.shape[0])
-    room_state = np.full(nb, -1, dtype=np.int64)
     room_state[pure_rooms] = 2 + np.arange(n_pure)
+    if n_floor:
+        floor_state[floors.floors] = 2 + n_pure + np.arange(n_floor)
+        inside = in_floor[floor_of]
+        room_state[inside] = floor_state[floor_of[inside]]
 
     # Expanded cells (world order): -1 where the cell chooses its move, else the action it
     # follows (a fixed room's option; a cell where the option has none chooses its move).
-    free_cells = wo.room_cells(np.flatnonzero(expand))
+    free_cells = wo.block_cells(np.flatnonzero(expand))
     f_rooms = np.flatnonzero(fixed_rooms)
     f_opts = np.zeros(0, dtype=np.int64)
     if fixed is not None and f_rooms.shape[0]:
-        f_opts = wo.room_ptr[f_rooms] + np.array([fixed[r] for r in f_rooms.tolist()])
+        f_opts = wo.block_ptr[f_rooms] + np.array([fixed[r] for r in f_rooms.tolist()])
     f_cells, f_act = wo.cells_of(f_opts)
     cells = np.concatenate([free_cells, f_cells])
     act = np.concatenate([np.full(free_cells.shape[0], -1, dtype=np.int8), f_act])
@@ -564,19 +608,32 @@ def solve_edge(
     cells, act = cells[order], act[order]
     keep = stay.at(cells)
     expanded, follows = cells[keep], act[keep]
-    layout = EdgeLayout.of(goal, stay, boc, room_state, expanded)
+    layout = EdgeLayout.of(goal, stay, boc, room_state, floor_state, expanded)
     n_states = layout.n_states
 
     # The rows (the core's semi_mdp, one call): the target and the failure one self-loop
     # each; a pure room its usable options (toward a room that is not all failure, with a
-    # finite mean; none: one row to the failure); an expanded cell its six moves, or the
-    # one it follows.
+    # finite mean; none: one row to the failure), a collapsed floor its usable floor
+    # options; an expanded cell its six moves, or the one it follows.
     usable = (
-        pure[wo.room] & ~avoid_room[wo.toward] & np.isfinite(wo.mean_steps) & (wo.p_stuck < 1.0)
+        pure[wo.block] & ~avoid_room[wo.toward] & np.isfinite(wo.mean_steps) & (wo.p_stuck < 1.0)
     )
     used = np.flatnonzero(usable)
-    rs = room_state[wo.room[used]]
+    rs = room_state[wo.block[used]]
     has = np.bincount(rs - 2, minlength=n_pure) > 0
+    tables = (wo.exit_ptr, wo.exit_cells, wo.exit_probs, wo.mean_steps)
+    n_room_rows = int(used.shape[0])
+    f_used = floors.used
+    if wf is not None and n_floor:
+        # the floors' options after the rooms' (option k + j is floor option j)
+        used = np.concatenate([used, wo.n_options + f_used])
+        rs = np.concatenate([rs, floor_state[wf.block[f_used]]])
+        tables = (
+            np.concatenate([wo.exit_ptr[:-1], wf.exit_ptr + wo.exit_ptr[-1]]),
+            np.concatenate([wo.exit_cells, wf.exit_cells]),
+            np.concatenate([wo.exit_probs, wf.exit_probs]),
+            np.concatenate([wo.mean_steps, wf.mean_steps]),
+        )
     csr = world.transition_csr(slip)
     target = np.zeros(n_states, dtype=bool)
     target[TARGET] = True
@@ -584,16 +641,21 @@ def solve_edge(
     avoid[FAILURE] = True
     v0 = None
     if warm is not None:
-        # the values of the same cells and rooms in an earlier solve of the edge
+        # the values of the same cells, rooms and floors in an earlier solve of the edge
+        # (a room of a floor collapsed there: the floor's)
         v0 = np.zeros(n_states)
         v0[layout.base :] = warm.values[warm.layout.state_of(expanded)]
         if n_pure:
-            v0[2 : 2 + n_pure] = warm.values[warm.layout.room_state[pure_rooms]]
+            was = warm.layout.room_state[pure_rooms]
+            v0[2 : 2 + n_pure] = np.where(was >= 0, warm.values[np.maximum(was, 0)], 0.0)
+        if n_floor:
+            was = warm.layout.floor_state[floors.floors]
+            v0[2 + n_pure : layout.base] = np.where(was >= 0, warm.values[np.maximum(was, 0)], 0.0)
         v0[~np.isfinite(v0)] = 0.0
         v0[:2] = 0.0
-    # unit costs (no pure room) come as none: the core then starts from the shortest-path
-    # lower bound
-    unit = n_pure == 0
+    # unit costs (no abstract state) come as none: the core then starts from the
+    # shortest-path lower bound
+    unit = n_pure == 0 and n_floor == 0
     model = MDP._wrap(
         _core.semi_mdp(
             world.to_mdp(slip)._core,
@@ -601,10 +663,7 @@ def solve_edge(
             layout.base,
             used,
             rs,
-            wo.exit_ptr,
-            wo.exit_cells,
-            wo.exit_probs,
-            wo.mean_steps,
+            *tables,
             expanded,
             follows,
         )
@@ -633,33 +692,112 @@ def solve_edge(
         row = policy[2 : 2 + n_pure]
         ok = (row >= 0) & has
         # the chosen row of room i is its row-th usable option
-        start_of = np.searchsorted(rs - 2, np.arange(n_pure))
+        start_of = np.searchsorted(rs[:n_room_rows] - 2, np.arange(n_pure))
         chosen = used[start_of[ok] + row[ok]]
-        choice = dict(zip(wo.room[chosen].tolist(), wo.local[chosen].tolist(), strict=True))
+        choice = dict(zip(wo.block[chosen].tolist(), wo.local[chosen].tolist(), strict=True))
         # every cell of a pure room takes its room's chosen option's action
         local = np.full(nb, -1, dtype=np.int64)
-        local[wo.room[chosen]] = wo.local[chosen]
+        local[wo.block[chosen]] = wo.local[chosen]
         per_cell = local[boc]
         sel = np.flatnonzero(per_cell >= 0)
-        at = wo.cell_base[sel] + per_cell[sel] * wo.cell_stride[sel]
-        cell_policy[sel] = wo.action[at]
+        cell_policy[sel] = wo.actions_at(sel, per_cell[sel])
+    floor_choice: dict[int, int] = {}
+    if wf is not None and n_floor:
+        # every cell of a collapsed floor takes its floor's chosen floor option's action
+        row = policy[2 + n_pure : layout.base]
+        first = 2 + n_pure
+        start_of = np.searchsorted(rs[n_room_rows:] - first, np.arange(n_floor))
+        ok = row >= 0
+        chosen = f_used[start_of[ok] + row[ok]]
+        floor_choice = dict(zip(wf.block[chosen].tolist(), wf.local[chosen].tolist(), strict=True))
+        sel = wf.block_cells(wf.block[chosen])
+        per_cell = np.repeat(wf.local[chosen], np.diff(wf.cell_ptr)[wf.block[chosen]])
+        cell_policy[sel] = wf.actions_at(sel, per_cell)
     if expanded.shape[0]:
         chose = policy[layout.base :]
         cell_policy[expanded] = np.where(follows < 0, chose, follows).astype(np.int8)
-    sol = EdgeSolution(layout, values, lex.probability, cell_policy, csr, choice, n_pure == 0)
+    level = 2 if n_floor else 1 if n_pure else 0
+    sol = EdgeSolution(
+        layout, values, lex.probability, cell_policy, csr, choice, floor_choice, level
+    )
     if extra.shape[0]:
         act, _, _ = sol.lookahead(extra)
         cell_policy[extra] = act
     stats.sizes["abstract_states"] = stats.sizes.get("abstract_states", 0) + n_states
+    n_built += floors.built
     stats.sizes["options_built"] = stats.sizes.get("options_built", 0) + n_built
-    # the options this semi-MDP uses (its abstract rooms'), when the plan built none
-    reused = 0 if stats.sizes["options_built"] else int(g.degree[pure_rooms].sum())
+    # the options this semi-MDP uses (its abstract rooms' and floors'), when the plan
+    # built none
+    reused = 0
+    if not stats.sizes["options_built"]:
+        reused = int(g.degree[pure_rooms].sum())
+        if n_floor:
+            reused += int(h.graph(2).degree[floors.floors].sum())
     stats.sizes["options_reused"] = stats.sizes.get("options_reused", 0) + reused
-    stats.add_level(0 if n_pure == 0 else 1)  # level 0: every room expanded (exact)
+    stats.add_level(level)  # level 0: every room expanded (exact)
     # the options' build time is the context's (counted by the planner from build_seconds)
     own = (time.perf_counter() - t0) - (t2 - t1) - (ctx.build_seconds - built_before)
     stats.add_time("build", own)
     return sol
+
+
+class _Floors(NamedTuple):
+    """The floors an edge's semi-MDP collapses (:func:`_collapsed_floors`).
+
+    Attributes: the floors (ascending), the floors' options (``None``: none collapsed, and
+    then not built), the usable floor options of those floors (ascending indices into
+    them, every collapsed floor has one), and the number of options this call built.
+    """
+
+    floors: NDArray[np.int64]
+    options: WorldOptions | None
+    used: NDArray[np.int64]
+    built: int
+
+
+def _collapsed_floors(
+    ctx: PlanningContext, slip: float, pure: NDArray[np.bool_], goal: Guard, stay: Guard
+) -> _Floors:
+    """The floors one level up that the edge's semi-MDP keeps as one state each.
+
+    A floor all of whose rooms are pure stay rooms of the semi-MDP (so neither the start,
+    nor the route's rooms of a refined solve, nor a goal, nor a room expanded for risk) is
+    one state whose rows are its usable floor options: toward a floor with a stay or goal
+    cell, with a finite mean and not always stuck. A floor one of whose usable options may
+    end on a failure cell keeps its rooms, as does a floor without a usable option. The
+    floors' options are built (and kept by the context) only when some floor qualifies by
+    its rooms.
+    """
+    h = ctx.hierarchy
+    none = _Floors(np.zeros(0, dtype=np.int64), None, np.zeros(0, dtype=np.int64), 0)
+    if h.top < 2 or not pure.any():
+        return none
+    floor_of = h.ancestors(1, 2)
+    nf = h.n_blocks(2)
+    whole = np.bincount(floor_of[pure], minlength=nf) == np.bincount(floor_of, minlength=nf)
+    # ... and so are those of its neighbouring floors: a floor's option averages over its
+    # entry cells, so a cell that chooses its move (an expanded room's) beside it could
+    # step in and back out "somewhere else on average" (an exit that the real walk, back
+    # where it stepped in, never takes); pure rooms are one state each and cannot
+    edges = np.asarray(h.graph(2).edges, dtype=np.int64).reshape(-1, 2)
+    beside = np.zeros(nf, dtype=bool)
+    np.logical_or.at(beside, edges[:, 0], ~whole[edges[:, 1]])
+    whole &= ~beside
+    if not whole.any():
+        return none
+    wf, built = ctx.world_options(slip, 2)
+    live = np.asarray(stay.any_blocks(2), dtype=bool) | np.asarray(goal.any_blocks(2), dtype=bool)
+    usable = whole[wf.block] & live[wf.toward] & np.isfinite(wf.mean_steps) & (wf.p_stuck < 1.0)
+    cand = np.flatnonzero(usable)
+    own, at = _gather(wf.exit_ptr[cand], wf.exit_ptr[cand + 1])
+    ex = wf.exit_cells[at]
+    real = ex >= 0
+    fails = np.zeros(ex.shape[0], dtype=bool)
+    fails[real] = ~stay.at(ex[real]) & ~goal.at(ex[real])
+    whole[np.unique(wf.block[cand[own[fails]]])] = False
+    whole &= np.bincount(wf.block[usable], minlength=nf) > 0
+    used = np.flatnonzero(usable & whole[wf.block]).astype(np.int64)
+    return _Floors(np.flatnonzero(whole).astype(np.int64), wf, used, built)
 
 
 # ---------------------------------------------------------------------- the policy
@@ -1011,11 +1149,18 @@ def plan_slippery(
 
         The route's rooms are expanded (each cell choosing its move) and their pure
         neighbours follow the options they chose, cell by cell (their values are then
-        the option's from each entry cell, not the room's average).
+        the option's from each entry cell, not the room's average); a neighbour inside a
+        floor kept abstract (it chose no room option) is expanded too. A floor with a
+        route room is not kept abstract (its rooms are not all pure), nor one beside it.
         """
         rooms = np.unique(boc[np.array(route, dtype=np.int64)])
         near = np.unique(graph.table[rooms].reshape(-1))
         fixed = {r: sol.choice[r] for r in near.tolist() if r in sol.choice}
+        if sol.floor_choice:
+            # a neighbour inside a floor the solve kept abstract chose no room option: it
+            # is expanded as well (else the route's cells exploit its averaged value)
+            floor_of = ctx.hierarchy.ancestors(1, 2)
+            rooms = np.union1d(rooms, near[sol.layout.floor_state[floor_of[near]] >= 0])
         for r in rooms.tolist():
             fixed.pop(r, None)
         goal, stay = guards_of(q, q2, nxt)
@@ -1152,7 +1297,7 @@ def plan_slippery(
         for outcome in stats.paths:
             if tuple(outcome.states) == path and outcome.outcome is PathStatus.SOLVED:
                 outcome.length = chosen.length  # the refined walk's, the plan's
-                outcome.levels = [0 if sol.exact else 1 for sol in chosen.sols]
+                outcome.levels = [sol.level for sol in chosen.sols]
                 if chosen.repaired:
                     outcome.outcome = PathStatus.REPAIRED
     total, sols = chosen.total, chosen.sols
