@@ -3,6 +3,8 @@ hierarchical policy they compose, against P-MDP's optimum and the exact evaluati
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 import pytest
 from numpy.typing import NDArray
@@ -17,6 +19,7 @@ from apmdp.plan.api import EXACT_EDGES_NOTE, FLOOR_OPTIONS_NOTE, SEMI_MDP_NOTE
 from apmdp.plan.apmdp import edge_guards_of
 from apmdp.plan.context import context_of
 from apmdp.plan.evaluate import evaluate_from_index
+from apmdp.plan.guards import Guard
 from apmdp.plan.result import PathStatus, PlanResult, PlanStats
 from apmdp.plan.slippery import EdgeSolution, build_world_options, plan_slippery, solve_edge
 from apmdp.plan.task import Task
@@ -831,3 +834,39 @@ def test_core_semi_mdp_equals_a_row_by_row_assembly(e1: World) -> None:
         _core.semi_mdp(
             e1.to_mdp(slip)._core, dense, base, used, rs, args[0], args[1], half, *args[3:]
         )
+
+
+def test_no_edge_is_solved_twice_with_the_same_inputs(
+    e2: World, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # The chosen path is followed again with every edge refined: the edges refined in the
+    # first pass (a walk that cycled) are met again, and two hand-offs in one room may give
+    # the same corridor; they come from the memo (REVIEW2 F6: an identical semi-MDP was
+    # solved again; these three tasks solved 1-2 edges twice each).
+    import apmdp.plan.slippery as slippery
+
+    seen: list[tuple[object, ...]] = []
+    solve = slippery.solve_edge
+
+    def counted(*args: object, **kw: object) -> EdgeSolution:
+        goal, stay = cast(Guard, args[3]), cast(Guard, args[4])
+        corridor = kw.get("corridor")
+        fixed = kw.get("fixed")
+        seen.append(
+            (
+                goal.mask.tobytes(),
+                stay.mask.tobytes(),
+                kw.get("start_room"),
+                kw.get("only_reached"),
+                None if corridor is None else tuple(np.asarray(corridor).tolist()),
+                None if fixed is None else tuple(sorted(fixed.items())),  # type: ignore[union-attr]
+            )
+        )
+        return solve(*args, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(slippery, "solve_edge", counted)
+    for text in ("F cell_5_18_5", "F (floor_6 & F cell_10_20_6)", "F cell_7_19_6 & F room_19"):
+        seen.clear()
+        res = apmdp.plan(e2, text, slip=SLIP)
+        assert res.solved and len(seen) > 1 and res.stats.memo_hits > 0
+        assert len(set(seen)) == len(seen), text

@@ -1085,7 +1085,8 @@ def plan_slippery(
     boc = ctx.hierarchy.block_of_cell(1)
     succ = world.successor_table()
     reach = _reachable_states(delta, q_init)
-    memo: dict[tuple[int, int, int, bool, int], EdgeSolution] = {}
+    # (q, q2, start room, only reached, next state if narrowed else -1, narrowing count)
+    memo: dict[tuple[int, int, int, bool, int, int], EdgeSolution] = {}
     entries: dict[int, NDArray[np.int64]] = {}
 
     def entry_cells(q: int) -> NDArray[np.int64]:
@@ -1113,6 +1114,8 @@ def plan_slippery(
     # (q, q2, next state) -> edge (q, q2)'s goal without the cells from which the next
     # edge cannot be completed with probability 1 (the hand-off repair of ``follow``)
     narrowed: dict[tuple[int, int, int], Guard] = {}
+    # how often each goal was narrowed (a memo key: a goal narrowed again is a new edge)
+    narrowings: dict[tuple[int, int, int], int] = {}
 
     def guards_of(q: int, q2: int, nxt: int) -> tuple[Guard, Guard]:
         goal, stay = guards(q, q2)
@@ -1121,7 +1124,7 @@ def plan_slippery(
     def edge(q: int, q2: int, room: int, first: bool = False, nxt: int = -1) -> EdgeSolution:
         only = first and not back
         cut = nxt if (q, q2, nxt) in narrowed else -1
-        key = (q, q2, room, only, cut)
+        key = (q, q2, room, only, cut, narrowings.get((q, q2, cut), 0))
         got = memo.get(key)
         if got is None:
             goal, stay = guards_of(q, q2, cut)
@@ -1141,6 +1144,10 @@ def plan_slippery(
         return got
 
     graph = ctx.hierarchy.graph(1)
+    # refined solves by their inputs (q, q2, start room, only reached, cut, narrowing count,
+    # expanded rooms, fixed rooms): a path followed again with every edge refined meets
+    # the edges refined already, and hand-offs in one room may give the same corridor
+    refinements: dict[tuple[object, ...], EdgeSolution] = {}
 
     def refined(
         q: int, q2: int, h: int, sol: EdgeSolution, route: list[int], first: bool, nxt: int
@@ -1164,20 +1171,28 @@ def plan_slippery(
         for r in rooms.tolist():
             fixed.pop(r, None)
         goal, stay = guards_of(q, q2, nxt)
-        got = solve_edge(
-            ctx,
-            world,
-            slip,
-            goal,
-            stay,
-            start_room=int(boc[h]),
-            extra=entry_cells(q),
-            stats=stats,
-            corridor=rooms,
-            fixed=fixed,
-            warm=sol,
-            only_reached=first and not back,
-        )
+        only = first and not back
+        cut = nxt if (q, q2, nxt) in narrowed else -1
+        key = (q, q2, int(boc[h]), only, cut, narrowings.get((q, q2, cut), 0))
+        key += (tuple(rooms.tolist()), tuple(sorted(fixed.items())))
+        got = refinements.get(key)
+        if got is None:
+            got = refinements[key] = solve_edge(
+                ctx,
+                world,
+                slip,
+                goal,
+                stay,
+                start_room=int(boc[h]),
+                extra=entry_cells(q),
+                stats=stats,
+                corridor=rooms,
+                fixed=fixed,
+                warm=sol,
+                only_reached=only,
+            )
+        else:
+            stats.memo_hits += 1
         value, _ = got.value_at(h)
         if not np.isfinite(value):
             return None
@@ -1233,6 +1248,7 @@ def plan_slippery(
                 mask = goal.mask.copy()
                 mask[cells[bad]] = False
                 narrowed[(q, q2, nxt)] = MaskGuard(ctx.hierarchy, mask)
+                narrowings[(q, q2, nxt)] = narrowings.get((q, q2, nxt), 0) + 1
                 changed = True
         return changed
 
@@ -1314,7 +1330,7 @@ def plan_slippery(
             kept = next(
                 (
                     s
-                    for (a, b, _, only, cut), s in memo.items()
+                    for (a, b, _, only, cut, _), s in memo.items()
                     if (a, b) == (q, q2) and not only and cut < 0
                 ),
                 None,
