@@ -886,6 +886,55 @@ def _walk(
         seen.add(c)
 
 
+def _fewest_moves(
+    csr: tuple[NDArray[np.int64], NDArray[np.int32], NDArray[np.float64]],
+    first: tuple[int, int],
+    action: Callable[[int, int], int],
+    after: Callable[[int, int], int | None],
+    done: Callable[[int, int], bool],
+) -> list[tuple[int, int]] | None:
+    """The fewest moves from ``first`` to a ``done`` key along outcomes of a policy.
+
+    Breadth-first over keys ``(cell, automaton state)``: from a key the policy's
+    ``action`` (-1: none), each of its outcomes of positive probability in the slippery
+    rows ``csr`` a move, whose automaton state is ``after(state, cell)`` (``None``: a state
+    not entered). At most :data:`SHORTEST_LIMIT` keys are visited.
+
+    Returns:
+        The keys from ``first`` to the first ``done`` one, or ``None`` when none is reached
+        within the bound.
+    """
+    indptr, indices, _ = csr
+    parent: dict[tuple[int, int], tuple[int, int] | None] = {first: None}
+    frontier = deque([first])
+    end: tuple[int, int] | None = None
+    while frontier and end is None:
+        key = frontier.popleft()
+        c, q = key
+        a = action(c, q)
+        if a < 0:
+            continue
+        r = c * N_ACTIONS + a
+        for nxt in indices[int(indptr[r]) : int(indptr[r + 1])].tolist():
+            q2 = after(q, nxt)
+            if q2 is None or (nxt, q2) in parent:
+                continue
+            parent[(nxt, q2)] = key
+            if done(nxt, q2):
+                end = (nxt, q2)
+                break
+            if len(parent) > SHORTEST_LIMIT:
+                return None
+            frontier.append((nxt, q2))
+    if end is None:
+        return None
+    keys = [end]
+    while (up := parent[keys[-1]]) is not None:
+        keys.append(up)
+    keys.reverse()
+    return keys
+
+
 def _shortest_execution(
     csr: tuple[NDArray[np.int64], NDArray[np.int32], NDArray[np.float64]],
     succ: NDArray[np.integer],
@@ -895,37 +944,20 @@ def _shortest_execution(
 ) -> Walk:
     """The fewest moves from ``start`` to a ``stop`` cell along outcomes of the policy.
 
-    Breadth-first over the outcomes of positive probability of each cell's action (at most
-    :data:`SHORTEST_LIMIT` cells). A step whose cell is not the action's own move is a slip;
-    it is reported as the move that happened (a slip outcome is another action's move), so
-    the walk replays move by move as a plan.
+    :func:`_fewest_moves` over the cells (one automaton state). A step whose cell is not
+    the action's own move is a slip; it is reported as the move that happened (a slip
+    outcome is another action's move), so the walk replays move by move as a plan.
     """
-    indptr, indices, _ = csr
-    parent = {start: -1}
-    frontier = deque([start])
-    end = -1
-    while frontier and end < 0:
-        c = frontier.popleft()
-        a = int(policy[c])
-        if a < 0:
-            continue
-        r = c * N_ACTIONS + a
-        for nxt in indices[int(indptr[r]) : int(indptr[r + 1])].tolist():
-            if nxt in parent:
-                continue
-            parent[nxt] = c
-            if stop.has(nxt):
-                end = nxt
-                break
-            if len(parent) > SHORTEST_LIMIT:
-                return Walk([start], [], False, True)
-            frontier.append(nxt)
-    if end < 0:
+    keys = _fewest_moves(
+        csr,
+        (start, 0),
+        lambda c, _: int(policy[c]),
+        lambda q, _: q,
+        lambda c, _: stop.has(c),
+    )
+    if keys is None:
         return Walk([start], [], False, True)
-    cells = [end]
-    while parent[cells[-1]] >= 0:
-        cells.append(parent[cells[-1]])
-    cells.reverse()
+    cells = [c for c, _ in keys]
     actions = _moves_that_happened(succ, cells, [int(policy[c]) for c in cells[:-1]])
     return Walk(cells, actions, True, True)
 
@@ -958,42 +990,24 @@ def _shortest_task_execution(
     """The fewest moves to acceptance along outcomes of the policy over (cell, state).
 
     The plan of a policy whose nominal execution cycles (it waits for a slip):
-    breadth-first over the product states its actions reach with positive probability (at
-    most :data:`SHORTEST_LIMIT`), rejecting states not entered; slip steps are reported as
-    the moves that happened (:func:`_moves_that_happened`). Returns ``(cells, actions,
-    states)``, or ``None`` when no execution reaches acceptance within the bound.
+    :func:`_fewest_moves` over the product states its actions reach with positive
+    probability, rejecting states not entered; slip steps are reported as the moves that
+    happened (:func:`_moves_that_happened`). Returns ``(cells, actions, states)``, or
+    ``None`` when no execution reaches acceptance within the bound.
     """
-    indptr, indices, _ = csr
     delta = task.delta
-    first = (start, q_init)
-    parent: dict[tuple[int, int], tuple[int, int] | None] = {first: None}
-    frontier = deque([first])
-    end: tuple[int, int] | None = None
-    while frontier and end is None:
-        c, q = key = frontier.popleft()
+
+    def action(c: int, q: int) -> int:
         row = policy.get(q)
-        a = -1 if row is None else int(row[c])
-        if a < 0:
-            continue
-        r = c * N_ACTIONS + a
-        for nxt in indices[int(indptr[r]) : int(indptr[r + 1])].tolist():
-            q2 = int(delta[q, letters.of(nxt)])
-            nk = (nxt, q2)
-            if nk in parent or q2 == task.rejecting:
-                continue
-            parent[nk] = key
-            if q2 == task.accepting:
-                end = nk
-                break
-            if len(parent) > SHORTEST_LIMIT:
-                return None
-            frontier.append(nk)
-    if end is None:
+        return -1 if row is None else int(row[c])
+
+    def after(q: int, c: int) -> int | None:
+        q2 = int(delta[q, letters.of(c)])
+        return None if q2 == task.rejecting else q2
+
+    keys = _fewest_moves(csr, (start, q_init), action, after, lambda _, q: q == task.accepting)
+    if keys is None:
         return None
-    keys = [end]
-    while (up := parent[keys[-1]]) is not None:
-        keys.append(up)
-    keys.reverse()
     cells = [c for c, _ in keys]
     intended = [int(policy[q][c]) for c, q in keys[:-1]]
     return cells, _moves_that_happened(succ, cells, intended), [q for _, q in keys]
