@@ -108,3 +108,10 @@ def test_cli_shows_the_optimum(capsys: pytest.CaptureFixture[str]) -> None:
 def test_cli_refuses_a_bad_slip(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["plan", "--ltl", "F red_room", "--slip", "0.9"]) == 2
     assert "slip is 0.9" in capsys.readouterr().err
+    # not a number: one message for plan, fly and bench (argparse's usage status 2)
+    for command in (["plan", "--ltl", "F red_room"], ["fly", "--ltl", "F red_room"], ["bench"]):
+        with pytest.raises(SystemExit) as usage:
+            main([*command, "--slip", "0.1x"])
+        assert usage.value.code == 2
+        err = capsys.readouterr().err
+        assert "--slip: '0.1x' is not a number (a slip probability in [0, 2/3))" in err

@@ -28,6 +28,7 @@ from apmdp.cli_plan import (
     refused,
     resolve_task,
     resolve_world,
+    slip_probability,
     write_outputs,
 )
 from apmdp.errors import CoverageError
@@ -133,7 +134,10 @@ def register_fly(sub: Subparsers) -> None:
     add_task_arguments(p, default_world="drone")
     add_planner_arguments(p)
     p.add_argument(
-        "--slip", type=float, default=None, help="slip probability per move (default: the world's)"
+        "--slip",
+        type=slip_probability,
+        default=None,
+        help="slip probability per move, in [0, 2/3) (default: the world's)",
     )
     p.add_argument("--seed", type=int, default=None, help="seed of the slips")
     p.add_argument("--max-steps", type=int, default=1000, help="step budget of the flight")

@@ -79,6 +79,22 @@ def resolve_world(spec: str) -> World:
     return load_world(spec)
 
 
+def slip_probability(text: str) -> float:
+    """The value of ``--slip`` (plan, fly, bench): a number.
+
+    Its range, [0, 2/3), is checked where it is used, and the error names the value.
+
+    Raises:
+        argparse.ArgumentTypeError: If ``text`` is not a number.
+    """
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{quote(text)} is not a number (a slip probability in [0, 2/3))"
+        ) from None
+
+
 @contextlib.contextmanager
 def writing(path: Path | str) -> Iterator[None]:
     """Turn an OS error while writing ``path`` into an :class:`InvalidArgumentError`.
@@ -664,7 +680,7 @@ def register_plan(sub: Subparsers) -> None:
     add_planner_arguments(p)
     p.add_argument(
         "--slip",
-        type=float,
+        type=slip_probability,
         default=None,
         help="slip probability per move, in [0, 2/3) (default: the world's): the plan is a "
         "policy, evaluated exactly",

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from apmdp._messages import quote
+from apmdp.cli_plan import slip_probability
 from apmdp.errors import InvalidArgumentError
 
 __all__ = ["register_bench"]
@@ -56,15 +57,6 @@ def _positive(text: str) -> int:
     if v < 1:
         raise argparse.ArgumentTypeError(f"{quote(text)} is not a positive integer")
     return v
-
-
-def _slip(text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"{quote(text)} is not a number (a slip probability in [0, 2/3))"
-        ) from None
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
@@ -187,7 +179,7 @@ def register_bench(sub: Any) -> None:
     p.add_argument("--tasks", type=_positive, default=100, help="number of tasks (default 100)")
     p.add_argument(
         "--slip",
-        type=_slip,
+        type=slip_probability,
         help="slip probability in [0, 2/3) every method plans with (default: the world's); "
         "records each policy's exact expected steps, success probability and gap to P-MDP",
     )
