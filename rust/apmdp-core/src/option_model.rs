@@ -23,6 +23,8 @@
 //! assert_eq!(m.mean_steps, 1.5); // from the entries 1 (from 0) and 2 (from 3)
 //! ```
 
+use std::ops::Range;
+
 use rayon::prelude::*;
 use thiserror::Error;
 
@@ -40,12 +42,17 @@ pub const EXIT_MASS_TOL: f64 = 1e-12;
 pub const MAX_EXIT_SWEEPS: usize = 100_000;
 
 /// Options over at least this many block states in all run in parallel (rayon's pool),
-/// in batches of about [`BATCH_STATES`] block states with a poll of the stop flag between
-/// batches.
+/// in batches of about [`BATCH_STATES`] block states (and at least one option per worker
+/// thread) with a poll of the stop flag between batches.
 pub const PARALLEL_STATES: usize = 1 << 14;
 
 /// Block states per parallel batch (see [`PARALLEL_STATES`]).
 pub const BATCH_STATES: usize = 1 << 16;
+
+/// An option's solve over at least this many local states sweeps a copy of the local
+/// model renumbered in sweep order ([`Options::reorder_threshold`]: the same results;
+/// large blocks are swept out of index order).
+pub const REORDER_STATES: usize = 1 << 12;
 
 /// A bad argument of [`option_models`]; messages name the index and the value.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -158,8 +165,10 @@ pub struct OptionModel {
 /// per state) on `mdp`, in order; see the module documentation.
 ///
 /// Each option is solved with [`Options::planner`] for [`ObjectiveKind::Steps`] (the
-/// lexicographic objective). Options over at least [`PARALLEL_STATES`] block states in all
-/// are solved in parallel. `stop` is polled throughout (between parallel batches).
+/// lexicographic objective; [`REORDER_STATES`] as its reorder threshold), on its block's
+/// local model (built once for all the block's options). Options over at least
+/// [`PARALLEL_STATES`] block states in all are solved in parallel. `stop` is polled
+/// throughout (between parallel batches).
 ///
 /// # Errors
 ///
@@ -188,39 +197,154 @@ pub fn option_models(
             return Err(OptionError::SameBlock { index, value: b });
         }
     }
-    let size = |&[b, _]: &[i64; 2]| blocks.members(b).len();
-    let total: usize = options.iter().map(size).sum();
-    if total < PARALLEL_STATES || options.len() < 2 {
-        return options
-            .iter()
-            .enumerate()
-            .map(|(i, o)| one_option(mdp, &blocks, i, *o, &poll))
-            .collect();
+    let total: usize = options.iter().map(|&[b, _]| blocks.members(b).len()).sum();
+    let par = total >= PARALLEL_STATES && options.len() >= 2;
+    let groups = Groups::new(options);
+    let size = |g: usize| blocks.members(groups.block(options, g)).len();
+    let mut rims: Vec<Vec<u32>> = Vec::with_capacity(groups.len());
+    for range in batches(groups.len(), size, |_| 1, par) {
+        if par {
+            poll.tick(range.clone().map(size).sum())?;
+        }
+        rims.extend(map_range(range, par, &poll, |g, p| {
+            blocks.rim(mdp, groups.block(options, g), p)
+        })?);
     }
-    let mut out = Vec::with_capacity(options.len());
+    for (index, &[block, toward]) in options.iter().enumerate() {
+        let rim = &rims[groups.of[index]];
+        poll.tick(rim.len())?;
+        if !rim.iter().any(|&t| block_of[t as usize] as i64 == toward) {
+            return Err(OptionError::NotAdjacent {
+                index,
+                block,
+                toward,
+            });
+        }
+    }
+    let work = |g: usize| size(g) * groups.members(g).len();
+    let count = |g: usize| groups.members(g).len();
+    let mut out: Vec<Option<OptionModel>> = vec![None; options.len()];
+    for range in batches(groups.len(), work, count, par) {
+        if par {
+            poll.tick(range.clone().map(work).sum())?;
+        }
+        let first = range.start;
+        let models = map_range(range.clone(), par, &poll, |g, p| {
+            let block = groups.block(options, g);
+            BlockModel::new(mdp, &blocks, block, &rims[g], p)
+        })?;
+        let todo = groups.members_of(range);
+        let solved = map_range(0..todo.len(), par, &poll, |j, p| {
+            let index = todo[j];
+            let local = &models[groups.of[index] - first];
+            solve_option(&blocks, index, options[index][1], local, p)
+        })?;
+        for (&index, m) in todo.iter().zip(solved) {
+            out[index] = Some(m);
+        }
+    }
+    Ok(out
+        .into_iter()
+        .map(|m| m.expect("every option is solved"))
+        .collect())
+}
+
+/// Consecutive ranges of the items `0..n` (of `work(i)` block states and `count(i)`
+/// options): one range when not `par`, else batches of about [`BATCH_STATES`] block states
+/// holding at least one option per worker thread.
+fn batches(
+    n: usize,
+    work: impl Fn(usize) -> usize,
+    count: impl Fn(usize) -> usize,
+    par: bool,
+) -> Vec<Range<usize>> {
+    if !par {
+        return std::iter::once(0..n).collect();
+    }
+    let threads = rayon::current_num_threads();
+    let mut out = Vec::new();
     let mut a = 0;
-    while a < options.len() {
-        let mut b = a;
-        let mut work = 0;
-        while b < options.len() && (b == a || work + size(&options[b]) <= BATCH_STATES) {
-            work += size(&options[b]);
+    while a < n {
+        let (mut b, mut w, mut c) = (a, 0, 0);
+        while b < n && (b == a || w + work(b) <= BATCH_STATES || c < threads) {
+            w += work(b);
+            c += count(b);
             b += 1;
         }
-        poll.tick(work)?;
-        let batch: Vec<Result<OptionModel, OptionError>> = options[a..b]
-            .par_iter()
-            .enumerate()
-            .map(|(i, o)| {
-                let never = || false;
-                one_option(mdp, &blocks, a + i, *o, &Poller::new(&never))
-            })
-            .collect();
-        for r in batch {
-            out.push(r?);
-        }
+        out.push(a..b);
         a = b;
     }
-    Ok(out)
+    out
+}
+
+/// `f(i)` for every `i` of `range`, in order: on rayon's pool when `par` (each with a
+/// poller that never stops: the caller polls between batches), else on this thread with
+/// `poll`.
+fn map_range<T: Send>(
+    range: Range<usize>,
+    par: bool,
+    poll: &Poller<'_>,
+    f: impl Fn(usize, &Poller<'_>) -> Result<T, OptionError> + Sync,
+) -> Result<Vec<T>, OptionError> {
+    if par {
+        let res: Vec<Result<T, OptionError>> = range
+            .into_par_iter()
+            .map(|i| {
+                let never = || false;
+                f(i, &Poller::new(&never))
+            })
+            .collect();
+        res.into_iter().collect()
+    } else {
+        range.map(|i| f(i, poll)).collect()
+    }
+}
+
+/// The options grouped by block (each group in the options' order).
+struct Groups {
+    /// `order[start[g]..start[g + 1]]` are the options of group `g`.
+    order: Vec<usize>,
+    start: Vec<usize>,
+    /// The group of each option.
+    of: Vec<usize>,
+}
+
+impl Groups {
+    fn new(options: &[[i64; 2]]) -> Self {
+        let mut order: Vec<usize> = (0..options.len()).collect();
+        order.sort_by_key(|&i| options[i][0]);
+        let mut start = vec![0];
+        let mut of = vec![0; options.len()];
+        for (k, &i) in order.iter().enumerate() {
+            if k > 0 && options[i][0] != options[order[k - 1]][0] {
+                start.push(k);
+            }
+            of[i] = start.len() - 1;
+        }
+        if !order.is_empty() {
+            start.push(order.len());
+        }
+        Groups { order, start, of }
+    }
+
+    fn len(&self) -> usize {
+        self.start.len() - 1
+    }
+
+    /// The options of group `g`.
+    fn members(&self, g: usize) -> &[usize] {
+        &self.order[self.start[g]..self.start[g + 1]]
+    }
+
+    /// The options of the groups `range`.
+    fn members_of(&self, range: Range<usize>) -> &[usize] {
+        &self.order[self.start[range.start]..self.start[range.end]]
+    }
+
+    /// The block of group `g`.
+    fn block(&self, options: &[[i64; 2]], g: usize) -> i64 {
+        options[self.order[self.start[g]]][0]
+    }
 }
 
 /// The states of each block and which states are entries.
@@ -229,6 +353,8 @@ struct Blocks<'a> {
     /// `states[ptr[b]..ptr[b + 1]]` are block `b`'s states, ascending.
     ptr: Vec<usize>,
     states: Vec<u32>,
+    /// The position of each state among its block's states.
+    pos: Vec<u32>,
     /// Whether a row of a state of another block reaches the state.
     entry: Vec<bool>,
 }
@@ -260,14 +386,17 @@ impl<'a> Blocks<'a> {
         }
         let ptr = count.clone();
         let mut states = filled(n, 0u32, poll)?;
+        let mut pos = filled(n, 0u32, poll)?;
         let mut entry = filled(n, false, poll)?;
         for (s, &b) in block_of.iter().enumerate() {
             poll.at(s)?;
-            states[count[b as usize]] = s as u32;
-            count[b as usize] += 1;
+            let b = b as usize;
+            states[count[b]] = s as u32;
+            pos[s] = (count[b] - ptr[b]) as u32;
+            count[b] += 1;
             for r in mdp.rows(s) {
                 mdp.for_each_successor(r, |t, _| {
-                    if block_of[t] != b {
+                    if block_of[t] as usize != b {
                         entry[t] = true;
                     }
                 });
@@ -277,6 +406,7 @@ impl<'a> Blocks<'a> {
             block_of,
             ptr,
             states,
+            pos,
             entry,
         })
     }
@@ -288,83 +418,169 @@ impl<'a> Blocks<'a> {
     fn members(&self, b: i64) -> &[u32] {
         &self.states[self.ptr[b as usize]..self.ptr[b as usize + 1]]
     }
-}
 
-/// Option `index` = `[block, toward]` (checked).
-fn one_option(
-    mdp: &Mdp,
-    blocks: &Blocks<'_>,
-    index: usize,
-    [block, toward]: [i64; 2],
-    poll: &Poller<'_>,
-) -> Result<OptionModel, OptionError> {
-    let cells = blocks.members(block);
-    let mut rim: Vec<u32> = Vec::new();
-    for &s in cells {
-        for r in mdp.rows(s as usize) {
-            mdp.for_each_successor(r, |t, _| {
-                if blocks.block_of[t] as i64 != block {
-                    rim.push(t as u32);
-                }
-            });
+    /// The rim of `block`: the states outside it that a row of a block state reaches,
+    /// ascending.
+    fn rim(&self, mdp: &Mdp, block: i64, poll: &Poller<'_>) -> Result<Vec<u32>, OptionError> {
+        let mut rim: Vec<u32> = Vec::new();
+        for &s in self.members(block) {
+            let rows = mdp.rows(s as usize);
+            poll.tick(rows.len())?;
+            for r in rows {
+                mdp.for_each_successor(r, |t, _| {
+                    if self.block_of[t] as i64 != block {
+                        rim.push(t as u32);
+                    }
+                });
+            }
         }
+        rim.sort_unstable();
+        rim.dedup();
+        Ok(rim)
     }
-    rim.sort_unstable();
-    rim.dedup();
-    let local = Local { cells, rim: &rim };
-    solve_option(mdp, blocks, index, block, toward, &local, poll)
 }
 
-/// The numbering of an option's local model: the block's states `0..m`, then its rim.
-struct Local<'a> {
+/// The local model of a block, shared by its options: the block's states `0..m` with their
+/// rows (successors renumbered), then its rim states `m..`, each absorbing (one self-loop
+/// per action of a deterministic model, one row otherwise; cost 1).
+struct BlockModel<'a> {
+    /// The block's states (local `0..m`).
     cells: &'a [u32],
+    /// Its rim (local `m..`).
     rim: &'a [u32],
+    model: Mdp,
 }
 
-impl Local<'_> {
-    /// The local id of world state `t` (a block or rim state).
-    fn of(&self, t: u32) -> u32 {
-        match self.cells.binary_search(&t) {
-            Ok(i) => i as u32,
-            Err(_) => match self.rim.binary_search(&t) {
-                Ok(j) => (self.cells.len() + j) as u32,
-                Err(_) => unreachable!("state {t} is neither in the block nor on its rim"),
-            },
-        }
+impl<'a> BlockModel<'a> {
+    fn new(
+        mdp: &Mdp,
+        blocks: &'a Blocks<'_>,
+        block: i64,
+        rim: &'a [u32],
+        poll: &Poller<'_>,
+    ) -> Result<Self, OptionError> {
+        let cells = blocks.members(block);
+        let (m, k) = (cells.len(), cells.len() + rim.len());
+        // The local id of a successor of a block state.
+        let local = |t: u32| -> u32 {
+            if blocks.block_of[t as usize] as i64 == block {
+                blocks.pos[t as usize]
+            } else {
+                let j = rim
+                    .binary_search(&t)
+                    .expect("a successor outside the block is on its rim");
+                (m + j) as u32
+            }
+        };
+        let cost = mdp.cost().map(|_| {
+            let mut c: Vec<f64> = cells
+                .iter()
+                .flat_map(|&s| mdp.rows(s as usize).map(|r| mdp.row_cost(r)))
+                .collect();
+            let per_rim = match mdp.transitions() {
+                Transitions::Deterministic { n_actions, .. } => *n_actions,
+                Transitions::Sparse { .. } => 1,
+            };
+            c.resize(c.len() + rim.len() * per_rim, 1.0);
+            c
+        });
+        let trans = match mdp.transitions() {
+            Transitions::Deterministic { n_actions, succ } => {
+                let a = *n_actions;
+                let mut out = Vec::with_capacity(k * a);
+                for &s in cells {
+                    poll.tick(a)?;
+                    let r = s as usize * a;
+                    out.extend(succ[r..r + a].iter().map(|&t| local(t)));
+                }
+                for j in m..k {
+                    out.extend(std::iter::repeat_n(j as u32, a));
+                }
+                Transitions::Deterministic {
+                    n_actions: a,
+                    succ: out,
+                }
+            }
+            Transitions::Sparse {
+                state_ptr,
+                row_ptr,
+                col,
+                prob,
+            } => {
+                let (mut n_rows, mut n_entries) = (rim.len(), rim.len());
+                for &s in cells {
+                    let rows = state_ptr[s as usize]..state_ptr[s as usize + 1];
+                    n_entries += row_ptr[rows.end] - row_ptr[rows.start];
+                    n_rows += rows.len();
+                }
+                let mut sp = Vec::with_capacity(k + 1);
+                let mut rp = Vec::with_capacity(n_rows + 1);
+                let mut lcol = Vec::with_capacity(n_entries);
+                let mut lprob = Vec::with_capacity(n_entries);
+                sp.push(0);
+                rp.push(0);
+                for &s in cells {
+                    let rows = state_ptr[s as usize]..state_ptr[s as usize + 1];
+                    let (e0, e1) = (row_ptr[rows.start], row_ptr[rows.end]);
+                    poll.tick(e1 - e0)?;
+                    let base = lcol.len();
+                    lcol.extend(col[e0..e1].iter().map(|&t| local(t)));
+                    lprob.extend_from_slice(&prob[e0..e1]);
+                    rp.extend(
+                        row_ptr[rows.start + 1..=rows.end]
+                            .iter()
+                            .map(|&e| e - e0 + base),
+                    );
+                    sp.push(rp.len() - 1);
+                }
+                for j in m..k {
+                    lcol.push(j as u32);
+                    lprob.push(1.0);
+                    rp.push(lcol.len());
+                    sp.push(rp.len() - 1);
+                }
+                Transitions::Sparse {
+                    state_ptr: sp,
+                    row_ptr: rp,
+                    col: lcol,
+                    prob: lprob,
+                }
+            }
+        };
+        let model = Mdp::from_parts(k, trans, cost);
+        // The caches its solves read, built once here rather than by each of the options
+        // solved at the same time.
+        model.predecessors(poll)?;
+        model.folded(poll)?;
+        Ok(BlockModel { cells, rim, model })
     }
 }
 
+/// Option `index`, toward `toward`, on its block's local model.
 fn solve_option(
-    mdp: &Mdp,
     blocks: &Blocks<'_>,
     index: usize,
-    block: i64,
     toward: i64,
-    local: &Local<'_>,
+    local: &BlockModel<'_>,
     poll: &Poller<'_>,
 ) -> Result<OptionModel, OptionError> {
-    let (cells, rim) = (local.cells, local.rim);
+    let (cells, rim, model) = (local.cells, local.rim, &local.model);
     let (m, k) = (cells.len(), cells.len() + rim.len());
     let target: Vec<bool> = (0..k)
         .map(|i| i >= m && blocks.block_of[rim[i - m] as usize] as i64 == toward)
         .collect();
-    if !target.iter().any(|&t| t) {
-        return Err(OptionError::NotAdjacent {
-            index,
-            block,
-            toward,
-        });
-    }
     let avoid: Vec<bool> = (0..k).map(|i| i >= m && !target[i]).collect();
-    let model = local_model(mdp, local);
     let problem = Problem {
         target: Some(&target),
         avoid: Some(&avoid),
         start: None,
     };
-    let opts = Options::planner(ObjectiveKind::Steps);
+    let opts = Options {
+        reorder_threshold: REORDER_STATES,
+        ..Options::planner(ObjectiveKind::Steps)
+    };
     let sol =
-        solve_polled(&model, Objective::MinCost, &problem, &opts, poll).map_err(|e| match e {
+        solve_polled(model, Objective::MinCost, &problem, &opts, poll).map_err(|e| match e {
             SolveError::Interrupted => OptionError::Interrupted,
             source => OptionError::Solve { index, source },
         })?;
@@ -394,7 +610,7 @@ fn solve_option(
     } else {
         entry.clone()
     };
-    let flow = propagate(&model, &action, &steps, m, &start, poll)?;
+    let flow = propagate(model, &action, &steps, m, &start, poll)?;
     let (exit_cells, exit_probs) = rim
         .iter()
         .zip(&flow.exit)
@@ -415,74 +631,6 @@ fn solve_option(
         sweeps: sol.sweeps,
         backups: sol.backups,
     })
-}
-
-/// The local model of a block: its states `0..m` with their rows (successors renumbered),
-/// then its rim states `m..`, each absorbing (one self-loop per action of a deterministic
-/// model, one row otherwise; cost 1).
-fn local_model(mdp: &Mdp, local: &Local<'_>) -> Mdp {
-    let (cells, rim) = (local.cells, local.rim);
-    let (m, k) = (cells.len(), cells.len() + rim.len());
-    let cost = mdp.cost().map(|_| {
-        let mut c: Vec<f64> = cells
-            .iter()
-            .flat_map(|&s| mdp.rows(s as usize).map(|r| mdp.row_cost(r)))
-            .collect();
-        let per_rim = match mdp.transitions() {
-            Transitions::Deterministic { n_actions, .. } => *n_actions,
-            Transitions::Sparse { .. } => 1,
-        };
-        c.resize(c.len() + rim.len() * per_rim, 1.0);
-        c
-    });
-    let trans = match mdp.transitions() {
-        Transitions::Deterministic { n_actions, succ } => {
-            let a = *n_actions;
-            let mut out = Vec::with_capacity(k * a);
-            for &s in cells {
-                let r = s as usize * a;
-                out.extend(succ[r..r + a].iter().map(|&t| local.of(t)));
-            }
-            for j in m..k {
-                out.extend(std::iter::repeat_n(j as u32, a));
-            }
-            Transitions::Deterministic {
-                n_actions: a,
-                succ: out,
-            }
-        }
-        Transitions::Sparse {
-            state_ptr,
-            row_ptr,
-            col,
-            prob,
-        } => {
-            let (mut sp, mut rp) = (vec![0usize], vec![0usize]);
-            let (mut lcol, mut lprob) = (Vec::new(), Vec::new());
-            for &s in cells {
-                for r in state_ptr[s as usize]..state_ptr[s as usize + 1] {
-                    let (e0, e1) = (row_ptr[r], row_ptr[r + 1]);
-                    lcol.extend(col[e0..e1].iter().map(|&t| local.of(t)));
-                    lprob.extend_from_slice(&prob[e0..e1]);
-                    rp.push(lcol.len());
-                }
-                sp.push(rp.len() - 1);
-            }
-            for j in m..k {
-                lcol.push(j as u32);
-                lprob.push(1.0);
-                rp.push(lcol.len());
-                sp.push(rp.len() - 1);
-            }
-            Transitions::Sparse {
-                state_ptr: sp,
-                row_ptr: rp,
-                col: lcol,
-                prob: lprob,
-            }
-        }
-    };
-    Mdp::from_parts(k, trans, cost)
 }
 
 /// Where the mass of a start distribution goes under an option's policy.
@@ -546,9 +694,12 @@ fn propagate(
     for &i in start {
         first[i] = x0;
     }
-    let key = |i: usize| if action[i] < 0 { -1.0 } else { steps[i] };
-    let mut order: Vec<usize> = (0..m).collect();
-    order.sort_by(|&a, &b| key(b).total_cmp(&key(a)));
+    // (Descending keys, ties in index order: the pairs are distinct.)
+    let mut keyed: Vec<(f64, u32)> = (0..m)
+        .map(|i| (if action[i] < 0 { -1.0 } else { steps[i] }, i as u32))
+        .collect();
+    keyed.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    let order: Vec<usize> = keyed.iter().map(|&(_, i)| i as usize).collect();
     let mut x = vec![0.0; m];
     let mut left = 1.0;
     for _ in 0..MAX_EXIT_SWEEPS {
@@ -657,6 +808,7 @@ mod tests {
             (0.0, 0.0, 1.5)
         );
         assert_eq!(got[1].action, vec![2; 6]);
+        assert_eq!(option_models(&mdp, &rooms(), &[], &|| false), Ok(vec![]));
     }
 
     #[test]
@@ -782,5 +934,61 @@ mod tests {
             option_models(&mdp, &block_of, &options, &|| true).unwrap_err(),
             OptionError::Interrupted
         );
+    }
+
+    #[test]
+    fn big_blocks_in_any_order_match_one_by_one() {
+        // A 128 x 128 grid in four 64 x 64 blocks (each solved on a reordered copy), every
+        // option between neighbours, the options of a block scattered over the list.
+        let w = 128usize;
+        let mdp = grid(w, w, 0.1);
+        let block_of: Vec<i32> = (0..w * w)
+            .map(|s| ((s % w) / 64 + 2 * ((s / w) / 64)) as i32)
+            .collect();
+        // (Parallel: 8 options of 4096 states.)
+        const { assert!(64 * 64 >= REORDER_STATES && 8 * 64 * 64 >= PARALLEL_STATES) };
+        let options = [
+            [0, 1],
+            [3, 1],
+            [1, 0],
+            [2, 3],
+            [0, 2],
+            [3, 2],
+            [1, 3],
+            [2, 0],
+        ];
+        let all = option_models(&mdp, &block_of, &options, &|| false).unwrap();
+        for (i, o) in options.iter().enumerate() {
+            let one = option_models(&mdp, &block_of, &[*o], &|| false).unwrap();
+            assert_eq!(one[0], all[i], "option {i}");
+            assert_eq!(all[i].cells.len(), 64 * 64);
+            assert!(all[i]
+                .exit_cells
+                .iter()
+                .all(|&c| block_of[c as usize] as i64 == o[1]));
+        }
+        assert_eq!(
+            option_models(&mdp, &block_of, &options, &|| true).unwrap_err(),
+            OptionError::Interrupted
+        );
+    }
+
+    #[test]
+    fn batches_hold_an_option_per_thread() {
+        let threads = rayon::current_num_threads();
+        // Not parallel: one range.
+        let whole = batches(5, |_| 1 << 20, |_| 1, false);
+        assert_eq!((whole.len(), whole[0].clone()), (1, 0..5));
+        // Blocks of one option each, every one over BATCH_STATES: `threads` per batch.
+        let got = batches(2 * threads + 1, |_| BATCH_STATES + 1, |_| 1, true);
+        let mut want: Vec<Range<usize>> = (0..2).map(|b| b * threads..(b + 1) * threads).collect();
+        want.push(2 * threads..2 * threads + 1);
+        assert_eq!(got, want);
+        // Small blocks: batches of about BATCH_STATES block states.
+        let got = batches(100, |_| BATCH_STATES / 10, |_| 1, true);
+        assert!(got
+            .iter()
+            .all(|r| r.len() == 10.max(threads).min(100 - r.start)));
+        assert_eq!(got.last().map(|r| r.end), Some(100));
     }
 }
