@@ -73,3 +73,18 @@ def test_plan_refuses_a_place_the_world_lacks(command: str, words: str) -> None:
 def test_non_string_commands_are_typed_errors(model) -> None:
     with pytest.raises(TranslationError, match="not a string"):
         model.translate_many([None])  # type: ignore[list-item]
+
+
+def test_a_typed_placeholder_is_refused_not_dropped(model) -> None:
+    # "#1" typed in a command is no place: it was read as the model's own placeholder and
+    # silently left out ("go to the red room then #1" -> F red_room)
+    with pytest.raises(TranslationError, match="'# 1'"):
+        model.translate("go to the red room then #1")
+    assert model.translate("go to landmark #3").referents == ("landmark_3",)
+
+
+def test_a_command_naming_no_place_is_refused_in_a_lenient_batch(model) -> None:
+    # strict=False used to raise "the sketch is empty" for the whole batch
+    out = model.translate_many(["fly to landmark 2", "fly to the hallway"], strict=False)
+    assert out[0].refusal is None and out[0].referents == ("landmark_2",)
+    assert out[1].formula == "" and "names none of the world's places" in (out[1].refusal or "")

@@ -5,7 +5,14 @@ from __future__ import annotations
 import hypothesis.strategies as st
 from hypothesis import given, settings
 
-from apmdp.lang.lifting import CORPUS_PROPOSITIONS, Lexicon, expressions, ground, lift_formula
+from apmdp.lang.lifting import (
+    CORPUS_PROPOSITIONS,
+    Lexicon,
+    expressions,
+    ground,
+    lift_formula,
+    unplaced_words,
+)
 from apmdp.lang.synthetic import TEMPLATES, generate, surface
 from apmdp.lang.tokens import words
 
@@ -82,3 +89,40 @@ def test_every_surface_form_lifts_to_its_name(name: str, seed: int) -> None:
 
     text = surface(name, np.random.default_rng(seed))
     assert LEX.lift(f"go to {text} now").referents == (name,), text
+
+
+def test_index_typed_without_a_space() -> None:
+    for sentence, refs in {
+        "fly over to landmark3 please": ("landmark_3",),
+        "floor2 first, then level1": ("second_floor", "first_floor"),
+    }.items():
+        assert LEX.lift(sentence).referents == refs, sentence
+    assert Lexicon(["room_4"]).lift("enter room4").referents == ("room_4",)
+
+
+def test_a_typed_placeholder_is_never_a_placeholder() -> None:
+    # "#2" typed by a user is "#" and "2": part of "landmark #2", else a phrase naming nothing
+    assert LEX.lift("check landmark #2").text == "check #0"
+    lifted = LEX.lift("visit the yellow room and then #1")
+    assert lifted.referents == ("yellow_room",)
+    assert lifted.text == "visit #0 and then # 1"
+    assert unplaced_words(lifted.tokens) == ["# 1"]
+
+
+def test_the_landmark_refers_back_to_the_one_named() -> None:
+    lifted = LEX.lift(
+        "head for landmark two but keep out of the orange room till you get to the landmark"
+    )
+    assert lifted.referents == ("landmark_2", "orange_room")
+    assert lifted.tokens[-1] == "#0"
+    # "the floor" after one floor; "the room" with two rooms named is ambiguous: not lifted
+    assert LEX.lift("go up to level 3 and stay on the floor").tokens[-1] == "#0"
+    two = LEX.lift("go to the red room, then the green room, then back to the room")
+    assert two.referents == ("red_room", "green_room") and two.tokens[-1] == "room"
+    # nothing named before it, or more words after the noun: no antecedent
+    assert LEX.lift("go to the landmark").referents == ()
+    assert LEX.lift("go to landmark 1 then the landmark near it").tokens[-3:] == (
+        "landmark",
+        "near",
+        "it",
+    )

@@ -158,6 +158,8 @@ def expressions(name: str) -> list[tuple[str, ...]]:
             for h in heads:
                 for c in cardinals:
                     out += [(h, c), (h, "number", c), (h, "#", c), (h, "no", ".", c)]
+                    if c.isdigit() and not h.endswith("s"):
+                        out.append((h + c,))  # typed without the space: "landmark2"
                 for o in ordinals:
                     out.append((o, h))
             break
@@ -229,6 +231,14 @@ class Lexicon:
         )
         # one-word expressions (bare modifiers such as "red") that may stand in a coordination
         self._bare = {e[0]: n for e, n in self._table.items() if len(e) == 1}
+        # the head nouns that name each proposition ("landmark", "room", "floor", "level"):
+        # a definite "the landmark" refers back to the one landmark named before it
+        self._heads: dict[str, frozenset[str]] = {}
+        for e, n in self._table.items():
+            if len(e) == 2 and e[1] in PLACE_NOUNS:
+                self._heads[n] = self._heads.get(n, frozenset()) | {e[1]}
+            elif len(e) == 2 and e[0] in PLACE_NOUNS:
+                self._heads[n] = self._heads.get(n, frozenset()) | {e[0]}
 
     def _correct(self, token: str) -> str:
         if len(token) < 5 or not token.isalpha() or token in self._keywords:
@@ -259,6 +269,19 @@ class Lexicon:
         name = self._table.get((toks[i], head))
         return (1, name) if name is not None else None
 
+    def _anaphor(self, toks: Sequence[str], i: int, referents: Sequence[str]) -> str | None:
+        """The referent of a definite "the landmark" at ``i``: the one named before, if one.
+
+        Only a bare head noun after "the" that ends its phrase refers back, and only when
+        exactly one earlier referent is named with that noun ("go to landmark 1, avoid the
+        blue room until you reach the landmark"); otherwise it stays a phrase that names no
+        place (and is refused as such).
+        """
+        if i == 0 or toks[i - 1] != "the" or (i + 1 < len(toks) and toks[i + 1] not in _AFTER_NAME):
+            return None
+        named = [r for r in referents if toks[i] in self._heads.get(r, ())]
+        return named[0] if len(named) == 1 else None
+
     def lift(self, sentence: str | Sequence[str]) -> Lifted:
         """Replace the referring expressions of a command with placeholders.
 
@@ -266,9 +289,14 @@ class Lexicon:
             sentence: the command, as text or as tokens from :func:`apmdp.lang.tokens.words`.
 
         Returns:
-            The lifted command; referents are numbered in order of first mention.
+            The lifted command; referents are numbered in order of first mention. A token
+            typed as a placeholder ("#2") is read as "#" and "2" ("landmark #2"), so that
+            no command can name a placeholder itself.
         """
-        original = tuple(words(sentence) if isinstance(sentence, str) else sentence)
+        typed = words(sentence) if isinstance(sentence, str) else sentence
+        original = tuple(
+            part for t in typed for part in (("#", t[1:]) if is_placeholder(t) else (t,))
+        )
         toks = [self._correct(t) for t in original]
         out: list[str] = []
         referents: list[str] = []
@@ -276,6 +304,9 @@ class Lexicon:
         i = 0
         while i < len(toks):
             m = self._match(toks, i) or self._coordinated(toks, i)
+            if m is None and toks[i] in PLACE_NOUNS:
+                back = self._anaphor(toks, i, referents)
+                m = (1, back) if back is not None else None
             if m is None:
                 out.append(toks[i])
                 i += 1
@@ -398,6 +429,8 @@ def unplaced_words(tokens: Sequence[str], *, known: Collection[str] = ()) -> lis
             if nxt and (nxt.isdigit() or nxt in NUMBER_WORDS):
                 end = i + 2
             out.append(" ".join(tokens[start:end]))
+        elif tok == "#" and nxt.isdigit():
+            out.append(f"# {nxt}")
         elif (
             known
             and tok.isalpha()

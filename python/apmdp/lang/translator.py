@@ -385,7 +385,8 @@ class Translator:
             )
         if not self.config.lifted:
             return None
-        if not ex.referents and strict:
+        # a sketch model writes placeholders only: with none, it has nothing to write
+        if not ex.referents and (strict or self.config.target == "sketch"):
             return TranslationError(
                 f"cannot translate {shown}: it names none of the world's places "
                 f"({_quote(', '.join(props))})"
@@ -452,7 +453,9 @@ class Translator:
                 atoms a constrained model may write.
             batch_size: commands per forward pass.
             strict: raise on a command that names none of the propositions (lifted models);
-                when False it is translated anyway (with only literal propositions to use).
+                when False it is translated anyway (with only literal propositions to use),
+                except by a sketch model, which writes placeholders only: such a command is
+                then returned refused (``refusal``), as is any command it cannot translate.
 
         Returns:
             One translation per command, in order.
