@@ -56,7 +56,7 @@ class Job:
     folds: int = 5
     max_folds: int | None = None  # run only the first folds (stated in the report)
     note: str = ""
-    data: str = "corpus"  # corpus | dev (both hand-written sets) | dev-a | dev-b
+    data: str = "corpus"  # corpus | dev (sets a and b) | dev-a | dev-b | dev-c
 
 
 JOBS = {
@@ -115,6 +115,17 @@ JOBS = {
         Job("default-dev-a", "default", "intent", "none", data="dev-a"),
         Job("default-dev-b", "default", "intent", "none", data="dev-b"),
         Job(
+            "default-dev-c",
+            "default",
+            "intent",
+            "none",
+            data="dev-c",
+            note="default-dev-c: the shipped model on a third hand-written set (46 commands) for "
+            "the kinds found in the error analysis of the corpus (keeping within a place said "
+            "as a negated leaving, 'anywhere on X', 'the landmark' referring back, indices typed "
+            "without a space, 'B, but A first', permissions after a goal); not part of 'dev'.",
+        ),
+        Job(
             "approach-sketch-dev",
             "synthetic:sketch",
             "intent",
@@ -158,6 +169,7 @@ JOBS = {
 DEV_FILES = {
     "dev-a": ROOT / "benches" / "data" / "lang_dev_a.tsv",
     "dev-b": ROOT / "benches" / "data" / "lang_dev_b.tsv",
+    "dev-c": ROOT / "benches" / "data" / "lang_dev_c.tsv",
 }
 #: The approach comparison's training budget: the same synthetic pairs for each approach.
 COMPARE_PAIRS = 20000

@@ -54,6 +54,22 @@ COMMANDS = [
         "F ((yellow_room | red_room) & F green_room)",
     ),
     ("go from the red room to landmark 2", "F landmark_2"),
+    # kinds found in the error analysis of the corpus (session 5), in this test's own words
+    ("go to the purple room but do not walk away from floor 3", "F purple_room & G third_floor"),
+    (
+        "go to landmark 2 while avoiding the red room until you are at the landmark",
+        "!red_room U landmark_2",
+    ),
+    ("go to landmark1 then landmark3", "F (landmark_1 & F landmark_3)"),
+    ("head to any location on the third floor", "F third_floor"),
+    (
+        "go to the yellow room, but make sure that landmark 2 is visited first",
+        "F (landmark_2 & F yellow_room)",
+    ),
+    (
+        "go to landmark 3, and after you get there you are permitted to enter the blue room",
+        "!blue_room U landmark_3",
+    ),
 ]
 
 

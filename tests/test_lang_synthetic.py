@@ -336,3 +336,27 @@ def test_extra_tables_name_their_places() -> None:
             assert all(slot in template for slot in slots), (name, template)
     for template in ph.NEVER_THEN_STEPS + ph.GO_AVOID_BOTH:
         assert re.search(r"\{N[aobn12]\}", template), template
+
+
+def test_kinds_from_the_corpus_error_analysis_are_taught() -> None:
+    # keeping within a place said as a negated leaving ("don't wander away from X") is an
+    # invariant, never an avoidance ("stay away from X" is the avoidance)
+    negated = re.compile(
+        r"\b(do not|don't|dont|never|without)( ever)? (move|wander|drift|stray|go|navigate|"
+        r"travel|fly|head)(ing)? away from"
+    )
+    # a permission after the goal, with no avoidance said, still forbids the place before it
+    permission = re.compile(r"you are free to go to|carry on to|from there you may move on to")
+    anywhere = re.compile(r"\b(anywhere|somewhere|any spot) (on|in|at)\b|\bany part of\b")
+    seen = Counter()
+    for pair, sketch in zip(PAIRS, SKETCHES, strict=True):
+        s, kinds = pair.sentence, _kinds_of(sketch)
+        if negated.search(s):
+            seen["negated"] += 1
+            assert "always" in kinds, pair
+        if permission.search(s):
+            seen["permission"] += 1
+            assert kinds.endswith("shun go"), pair
+        if anywhere.search(s):
+            seen["anywhere"] += 1
+    assert all(seen[k] > 0 for k in ("negated", "permission", "anywhere")), seen

@@ -1062,6 +1062,14 @@ WORDS: dict[str, tuple[str, ...]] = {
         ".",
     ),
     "always_adv": ("the whole time", "at all times", "throughout", "the entire time"),
+    # "don't <move> away from X" keeps within X (unlike "stay away from X", which avoids it)
+    "move_off": (
+        "move",
+        "wander",
+        "drift",
+        "stray",
+        "travel",
+    ),
 }
 
 # -- one step --------------------------------------------------------------------------
@@ -1374,6 +1382,10 @@ PAIR_FIRST: tuple[str, ...] = (
     "{VI}, but visit {UN} first",
     "{VI}, but before you do, {UI}",
     "{VI}, but on the way {UI}",
+    "{VI}, but be sure to {UI} first",
+    "{VI} but ensure you {UI} first",
+    "{VI}, but remember to {UI} first",
+    "{VI}, but go via {UN} first",
 )
 #: Through the earlier step(s) to the later one; may take a settle tail.
 PAIR_VIA_END: tuple[str, ...] = (
@@ -1658,6 +1670,10 @@ ALWAYS_IMP: tuple[str, ...] = (
     "you can't leave {V}",
     "everything happens {P} {V}",
     "you must never leave {V}",
+    "don't {move_off} away from {V}",
+    "never step outside {V}",
+    "don't exit {V}",
+    "don't stray from {V}",
 )
 #: An invariant attached after the steps.
 ALWAYS_GER: tuple[str, ...] = (
@@ -1710,6 +1726,11 @@ ALWAYS_GER: tuple[str, ...] = (
     ", but you must remain {P} {V} the whole time",
     " and don't go outside {V}",
     ", always staying {P} {V}",
+    " without stepping out of {V}",
+    " without stepping outside of {V}",
+    " without exiting {V}",
+    " without straying from {V}",
+    " and don't {move_off} away from {V}",
 )
 #: An invariant stated before the steps.
 ALWAYS_PRE: tuple[str, ...] = (
@@ -1738,6 +1759,9 @@ ALWAYS_PRE: tuple[str, ...] = (
     "stay {P} {V} {always_adv}.",
     "never leaving {V},",
     "restricted to {V},",
+    "without stepping outside of {V},",
+    "without exiting {V},",
+    "don't {move_off} away from {V} and",
 )
 
 #: An invariant between two steps (a connective follows).
@@ -1911,7 +1935,7 @@ MISSPELT: dict[str, tuple[str, ...]] = {
     "towards": ("towords",),
     "finally": ("finaly", "finnaly"),
     "first": ("frist", "fisrt"),
-    "go to": ("goto", "go ot"),
+    "go to": ("goto", "go ot", "got to"),
     "any": ("ani",),
 }
 
@@ -2153,6 +2177,16 @@ SHUN_RELEASE: tuple[str, ...] = (
     "{go} {A} without first passing through {B}",
     "{go} {A} without first going through {B}",
     "{go} {A} without passing through {B} first",
+    "{avoid} {B} on the way to {A}, then go on to {B2} or stay {P2} {A2}",
+    "{go} {A} {avoiding} {B}. after that, head to {B2} or just stay there",
+    "{go} {A} {avoiding} {B}, then either continue to {B2} or remain {P2} {A2}",
+    # ... and with no avoidance said: a permission once there implies "not before"
+    "{go} {A}; once you are there you may carry on to {B} or stay",
+    "{go} {A}. when you have {reached} {A2} you are free to go to {B} or to stay",
+    "{go} {A}, and after you get there you can either go on to {B} or stay put",
+    "{go} {A}. after arriving you are allowed to continue to {B} or remain there",
+    "{go} {A}; from there you may move on to {B} if you like",
+    "{go} {A}. if you have made it to {A2}, you may proceed to {B} or remain {P2} {A2}",
 )
 #: One goal ``{X}`` and two or three places never entered (``{Nb}``: "B and C").
 GO_AVOID_BOTH: tuple[str, ...] = (

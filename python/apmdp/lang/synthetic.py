@@ -765,6 +765,11 @@ class _Realiser:
         if len(u.atoms) == 2 and r.chance(0.05):
             a, b = (self.place(x) for x in u.atoms)
             return f"whichever of {a} and {b} is {r.pick(('closer', 'nearest', 'easier'))}"
+        if len(u.atoms) == 1 and self.w.kind[u.atoms[0]] in ("floor", "room") and r.chance(0.02):
+            # "anywhere on the second floor": a place of the step, not an invariant
+            where = r.pick(("anywhere", "somewhere", "any spot", "any part of"))
+            prep = "" if where == "any part of" else " " + self.prep(u.atoms[0], _FROM_PREP)
+            return f"{where}{prep} {self.place(u.atoms[0])}"
         text = self.alts(u.atoms)
         if len(u.atoms) > 1 and self.r.chance(0.15):
             text += _fill(self.r, "{choice_tail}", {})
@@ -1456,7 +1461,13 @@ class _Extra:
         a, b = self._draw(1, taken), self._draw(1, taken)
         if a is None or b is None:
             return None
-        args = {"A": real.place(a[0]), "B": real.place(b[0]), "B2": real.place(b[0])}
+        args = {
+            "A": real.place(a[0]),
+            "A2": real.place(a[0]),
+            "P2": real.prep(a[0]),
+            "B": real.place(b[0]),
+            "B2": real.place(b[0]),
+        }
         return self._fill(ph.SHUN_RELEASE, args), f"shun {b[0]} go {a[0]}"
 
     def _avoid_both(self) -> tuple[str, str] | None:
