@@ -51,6 +51,12 @@ def e2() -> World:
 
 
 @pytest.fixture(scope="module")
+def tower() -> World:
+    """Six floors of 8 x 8 rooms of 3 x 3 cells (3,510 cells): floors that pay to keep abstract."""
+    return worlds.grid(8, 8, 6, 3)
+
+
+@pytest.fixture(scope="module")
 def drone() -> World:
     return worlds.get("drone")
 
@@ -111,12 +117,10 @@ def test_the_policy_acts_wherever_its_chain_goes(name: str, text: str) -> None:
 def test_never_less_safe_and_close_to_the_optimum_on_e2(e2: World) -> None:
     tasks = generate_tasks(e2, 16, seed=7).tasks
     gaps = []
-    floors = 0
     for t in tasks:
         p = apmdp.plan(e2, t.formula, method="pmdp", slip=SLIP)
         a = apmdp.plan(e2, t.formula, method="apmdp", slip=SLIP)
         assert a.solved and a.check is not None and a.check.ok
-        floors += a.stats.levels_used.get("2", 0) >= 1
         if p.success_probability == 1.0:
             assert a.success_probability is not None
             assert a.success_probability >= 1.0 - 1e-9
@@ -125,6 +129,21 @@ def test_never_less_safe_and_close_to_the_optimum_on_e2(e2: World) -> None:
             assert a.expected_steps >= p.expected_steps * (1 - 1e-6)
             gaps.append(a.expected_steps / p.expected_steps - 1)
     assert len(gaps) == len(tasks)
+    assert float(np.median(gaps)) <= 0.05 and max(gaps) <= 0.15
+
+
+def test_never_less_safe_and_close_to_the_optimum_with_floors(tower: World) -> None:
+    tasks = generate_tasks(tower, 16, seed=7).tasks
+    gaps, floors = [], 0
+    for t in tasks:
+        p = apmdp.plan(tower, t.formula, method="pmdp", slip=SLIP)
+        a = apmdp.plan(tower, t.formula, slip=SLIP)
+        assert a.solved and a.check is not None and a.check.ok and not a.stats.fallbacks
+        assert p.success_probability == a.success_probability == 1.0
+        assert p.expected_steps is not None and a.expected_steps is not None
+        assert a.expected_steps >= p.expected_steps * (1 - 1e-6)
+        gaps.append(a.expected_steps / p.expected_steps - 1)
+        floors += a.stats.levels_used.get("2", 0) >= 1
     assert float(np.median(gaps)) <= 0.05 and max(gaps) <= 0.15
     assert floors >= 8  # most of these plans kept some floor abstract in some edge
 
@@ -140,21 +159,22 @@ def test_the_path_is_chosen_on_refined_values(e2: World) -> None:
     assert p.expected_steps * (1 - 1e-6) <= a.expected_steps <= p.expected_steps * 1.05
 
 
-def test_levels_and_note_say_what_was_abstracted(e1: World, e2: World) -> None:
+def test_levels_and_note_say_what_was_abstracted(e1: World, e2: World, tower: World) -> None:
     # e1's first edge reaches at most EXACT_CELLS cells: every room expanded, level 0 (the
     # note said "room options (level 1)" and levels_used {"1": 1} before)
     small = apmdp.plan(e1, "F room_9", slip=SLIP)
     assert small.stats.levels_used == {"0": 1}
     assert small.stats.note == EXACT_EDGES_NOTE
     big = apmdp.plan(e2, "F room_30", slip=SLIP)
-    # the route's floors are refined (level 1), floor 2 stays abstract in the first solve
-    assert big.stats.levels_used == {"2": 1, "1": 1} and big.stats.note == FLOOR_OPTIONS_NOTE
-    # refined, the route's neighbours inside the abstract floor 2 are expanded too (they
-    # chose no room option to follow): 42.79 expected steps, P-MDP's 42.02 (54.44 before:
-    # the route's cells exploited those rooms' averaged values)
+    # E2's floor 2 would save 5 of its semi-MDP's states: below FLOOR_GAIN, rooms only
+    assert big.stats.levels_used == {"1": 2} and big.stats.note == SEMI_MDP_NOTE
     best = apmdp.plan(e2, "F room_30", method="pmdp", slip=SLIP)
     assert big.expected_steps is not None and best.expected_steps is not None
-    assert big.expected_steps <= best.expected_steps * 1.03
+    assert big.expected_steps <= best.expected_steps * 1.03  # 42.79 vs P-MDP's 42.02
+    # the tower's route stays on floors 0 and 1: floors 3 to 5 abstract in both solves
+    high = apmdp.plan(tower, "F room_70", slip=SLIP)
+    assert high.stats.levels_used == {"2": 2} and high.stats.note == FLOOR_OPTIONS_NOTE
+    assert [o.levels for o in high.stats.paths] == [[2]]
     # options_reused: none while this call builds the options; the used ones after
     built = big.stats.sizes.get("options_built", 0)
     assert built == 0 or big.stats.sizes["options_reused"] == 0
@@ -320,20 +340,21 @@ def first_edge(world: World, text: str, stats: PlanStats) -> EdgeSolution:
     )
 
 
-def test_a_floor_kept_abstract_is_one_state_that_acts_by_its_option(e2: World) -> None:
-    # "F room_30" from floor 0: rooms 0 (the start) and 29 (the goal, floor 4) are
-    # expanded, floors 1, 3 and 5 lie beside them; floor 2 alone is one state.
-    ctx = context_of(e2)
-    foc = np.asarray(e2.hierarchy.block_of_cell(2))
+def test_a_floor_kept_abstract_is_one_state_that_acts_by_its_option(tower: World) -> None:
+    # "F room_300" from floor 0: rooms 0 (the start) and 299 (the goal, floor 4) are
+    # expanded, floors 1, 3 and 5 lie beside them; floor 2 alone is one state (its 64
+    # rooms' states replaced by one: more than FLOOR_GAIN of the semi-MDP's)
+    ctx = context_of(tower)
+    foc = np.asarray(tower.hierarchy.block_of_cell(2))
     stats = PlanStats("apmdp", "steps")
-    sol = first_edge(e2, "F room_30", stats)
+    sol = first_edge(tower, "F room_300", stats)
     lay = sol.layout
     assert sol.level == 2 and stats.levels_used == {"2": 1}
     assert np.flatnonzero(lay.floor_state >= 0).tolist() == [2]
     state = int(lay.floor_state[2])
     assert (lay.dense[foc == 2] == state).all() and (lay.dense[foc != 2] != state).all()
     # the floor's rooms have no state of their own
-    rooms = np.flatnonzero(e2.hierarchy.ancestors(1, 2) == 2)
+    rooms = np.flatnonzero(tower.hierarchy.ancestors(1, 2) == 2)
     assert (lay.room_state[rooms] == state).all()
     # every cell of the floor acts by the floor option the state chose
     wf = ctx.world_options(SLIP, 2)[0]
@@ -349,31 +370,44 @@ def test_a_floor_kept_abstract_is_one_state_that_acts_by_its_option(e2: World) -
     assert sol.values[state] == pytest.approx(want, abs=1e-4) and sol.prob[state] == 1.0
 
 
-def test_no_floor_beside_an_expanded_room_is_kept_abstract(e2: World) -> None:
+def test_no_floor_beside_an_expanded_room_is_kept_abstract(tower: World) -> None:
     # A floor's option averages over its entry cells: a cell beside it that chooses its
     # move could step in and back out "elsewhere on average" (before this rule, "F room_30"
     # was planned at 355.98 expected steps against P-MDP's 42.02: its route's cells stepped
     # up into an abstract floor 5 and straight back down, waiting for a slip).
-    foc = np.asarray(e2.hierarchy.block_of_cell(2))
-    for text in ("F room_30", "F (room_5 & F room_20)", "F cell_1_18_2 & F room_18"):
-        sol = first_edge(e2, text, PlanStats("apmdp", "steps"))
+    foc = np.asarray(tower.hierarchy.block_of_cell(2))
+    graph = tower.hierarchy.graph(2)
+    kept = 0
+    for text in ("F room_300", "F room_70", "F (room_70 & F room_200)", "F room_10"):
+        sol = first_edge(tower, text, PlanStats("apmdp", "steps"))
         expanded_floors = set(foc[sol.layout.expanded].tolist())
         for f in np.flatnonzero(sol.layout.floor_state >= 0).tolist():
-            near = set(e2.hierarchy.graph(2).table[f, : e2.hierarchy.graph(2).degree[f]].tolist())
+            near = set(graph.table[f, : graph.degree[f]].tolist())
             assert f not in expanded_floors and not (near & expanded_floors), (text, f)
+            kept += 1
+    assert kept == 1 + 3 + 3 + 4  # floors [2], [3, 4, 5], [3, 4, 5], [2, 3, 4, 5]
 
 
-def test_a_policy_through_abstract_floors_evaluates_to_storms_value(e2: World) -> None:
-    # the hierarchical policy with a floor kept abstract, exported as a DTMC on the
-    # product: Storm's probability and expected steps are the exact evaluation's
+def test_floors_are_kept_abstract_only_where_they_pay(e2: World) -> None:
+    # E2's first edge of "F room_30": floor 2 qualifies by its rooms (as on the tower) but
+    # would replace 6 room states by one in a semi-MDP of hundreds of cells
+    sol = first_edge(e2, "F room_30", PlanStats("apmdp", "steps"))
+    assert sol.level == 1 and not (sol.layout.floor_state >= 0).any()
+
+
+def test_a_policy_through_abstract_floors_evaluates_to_storms_value(tower: World) -> None:
+    # the hierarchical policy with floors 3 to 5 kept abstract (the chosen path's edge at
+    # level 2), exported as a DTMC on the product: Storm's probability and expected steps
+    # are the exact evaluation's
     from test_plan_evaluate import policy_chain, storm_value
 
-    res = apmdp.plan(e2, "F cell_1_18_2 & F room_18", slip=SLIP)
-    assert res.stats.levels_used.get("2", 0) >= 1 and on_semi_mdp_route(res)
+    res = apmdp.plan(tower, "F (room_70 & F room_200)", slip=SLIP)
+    assert [o.levels for o in res.stats.paths] == [[2, 1]] and on_semi_mdp_route(res)
     assert res.task is not None and res.policy is not None and res.expected_steps is not None
-    p, steps = storm_value(policy_chain(e2, res.task, res.policy, e2.start_index, slip=SLIP))
+    chain = policy_chain(tower, res.task, res.policy, tower.start_index, slip=SLIP)
+    p, steps = storm_value(chain)
     assert abs(p - 1.0) <= 1e-6 and abs(steps - res.expected_steps) <= 1e-6 * steps
-    assert missing_actions(e2, res, SLIP) == []
+    assert missing_actions(tower, res, SLIP) == []
 
 
 def pit_world(width: int) -> World:
@@ -460,11 +494,20 @@ def test_options_are_kept_per_world_and_slip(e2: World) -> None:
     first = apmdp.plan(e2, "F cell_18_16_5", slip=0.15)
     again = apmdp.plan(e2, "F cell_3_3_7", slip=0.15)
     rooms = int(e2.hierarchy.graph(1).degree.sum())
-    floors = int(e2.hierarchy.graph(2).degree.sum())
-    assert first.stats.sizes.get("options_built", 0) in (0, rooms, rooms + floors)
+    assert first.stats.sizes.get("options_built", 0) in (0, rooms)
     assert again.stats.sizes["options_built"] == 0 and again.stats.sizes["options_reused"] > 0
-    assert ctx.world_options(0.15)[1] == 0 and ctx.world_options(0.15, 2)[1] == 0
-    assert ctx.world_options(0.15, 2)[0].n_options == floors
+    assert ctx.world_options(0.15)[1] == 0
+
+
+def test_floor_options_are_built_once_and_kept(tower: World) -> None:
+    ctx = context_of(tower)
+    rooms = int(tower.hierarchy.graph(1).degree.sum())
+    floors = int(tower.hierarchy.graph(2).degree.sum())
+    first = apmdp.plan(tower, "F room_70", slip=0.15)
+    assert first.stats.sizes["options_built"] in (floors, rooms + floors)
+    again = apmdp.plan(tower, "F room_10", slip=0.15)
+    assert again.stats.sizes["options_built"] == 0 and again.stats.sizes["options_reused"] > 0
+    assert ctx.world_options(0.15, 2)[1] == 0 and ctx.world_options(0.15, 2)[0].n_options == floors
 
 
 def test_semi_mdp_matrix_is_an_mdp() -> None:

@@ -23,10 +23,11 @@ An automaton edge ``q -> q2`` (goal cells G, stay cells S) is then a hybrid semi
   its S cells, each with the world's six slippery rows;
 - a floor all of whose rooms, and all of whose neighbouring floors' rooms, are pure stay
   rooms is one abstract state instead, whose actions are its floor options
-  (:func:`_collapsed_floors`). The neighbours' condition keeps a cell that chooses its
-  move away from an abstract floor: a floor's option averages over its entry cells, so
-  such a cell could step in and back out "elsewhere on average", an exit the real walk,
-  back where it stepped in, never takes.
+  (:func:`_collapsed_floors`), where that removes at least :data:`FLOOR_GAIN` of the
+  semi-MDP's states. The neighbours' condition keeps a cell that chooses its move away
+  from an abstract floor: a floor's option averages over its entry cells, so such a cell
+  could step in and back out "elsewhere on average", an exit the real walk, back where it
+  stepped in, never takes.
 
 It is solved over all its states (for the task's first edge: over the rooms a run from the
 start can reach), so its policy is defined wherever the robot can be. It is then solved
@@ -96,6 +97,12 @@ N_ACTIONS = len(ACTIONS)
 REFINE_MARGIN = 0.15
 #: At most this many paths are refined (the best estimates first).
 REFINE_PATHS = 4
+#: Floors are kept abstract only where they remove at least this fraction of an edge's
+#: semi-MDP states (their rooms' states, against the pure rooms and the expanded cells):
+#: on grid:40x40x16:5 (25,600 rooms of 25 cells) they remove 30-60 % of them and AP-MDP
+#: takes 0.64x the time of rooms only; on E2 (six rooms a floor) and on 10^6 cells of
+#: 625-cell rooms they would remove under 5 % and cost 1.12x / save 0.07x.
+FLOOR_GAIN = 0.1
 
 
 # ---------------------------------------------------------------------- option models
@@ -576,7 +583,8 @@ def solve_edge(
         fixed_rooms[keys] = pure[keys]
         pure &= ~fixed_rooms
     # A floor all of whose rooms are pure is one state instead, its floor options as rows.
-    floors = _collapsed_floors(ctx, slip, pure, goal, stay)
+    cells_expanded = int(sizes[expand].sum() + sizes[fixed_rooms].sum())
+    floors = _collapsed_floors(ctx, slip, pure, goal, stay, cells_expanded)
     wf = floors.options
     n_floor = int(floors.floors.shape[0])
     room_state = np.full(nb, -1, dtype=np.int64)
@@ -756,17 +764,24 @@ class _Floors(NamedTuple):
 
 
 def _collapsed_floors(
-    ctx: PlanningContext, slip: float, pure: NDArray[np.bool_], goal: Guard, stay: Guard
+    ctx: PlanningContext,
+    slip: float,
+    pure: NDArray[np.bool_],
+    goal: Guard,
+    stay: Guard,
+    cells_expanded: int,
 ) -> _Floors:
     """The floors one level up that the edge's semi-MDP keeps as one state each.
 
     A floor all of whose rooms are pure stay rooms of the semi-MDP (so neither the start,
-    nor the route's rooms of a refined solve, nor a goal, nor a room expanded for risk) is
-    one state whose rows are its usable floor options: toward a floor with a stay or goal
-    cell, with a finite mean and not always stuck. A floor one of whose usable options may
-    end on a failure cell keeps its rooms, as does a floor without a usable option. The
-    floors' options are built (and kept by the context) only when some floor qualifies by
-    its rooms.
+    nor the route's rooms of a refined solve, nor a goal, nor a room expanded for risk),
+    and all of whose neighbouring floors' rooms too, is one state whose rows are its usable
+    floor options: toward a floor with a stay or goal cell, with a finite mean and not
+    always stuck. A floor one of whose usable options may end on a failure cell keeps its
+    rooms, as does a floor without a usable option. Floors are kept abstract only when they
+    remove at least :data:`FLOOR_GAIN` of the semi-MDP's states (its pure rooms and about
+    ``cells_expanded`` cells); the floors' options are built (and kept by the context) only
+    then.
     """
     h = ctx.hierarchy
     none = _Floors(np.zeros(0, dtype=np.int64), None, np.zeros(0, dtype=np.int64), 0)
@@ -783,7 +798,11 @@ def _collapsed_floors(
     beside = np.zeros(nf, dtype=bool)
     np.logical_or.at(beside, edges[:, 0], ~whole[edges[:, 1]])
     whole &= ~beside
-    if not whole.any():
+    # the states they would remove (their rooms, less one per floor), against the states
+    # of the semi-MDP with rooms only: a floor of a few rooms beside a route of many cells
+    # saves less than its options' bookkeeping (and their build, once per world and slip)
+    saved = int(np.bincount(floor_of[pure], minlength=nf)[whole].sum()) - int(whole.sum())
+    if saved < FLOOR_GAIN * (2 + int(pure.sum()) + cells_expanded):
         return none
     wf, built = ctx.world_options(slip, 2)
     live = np.asarray(stay.any_blocks(2), dtype=bool) | np.asarray(goal.any_blocks(2), dtype=bool)
