@@ -388,6 +388,23 @@ def test_no_floor_beside_an_expanded_room_is_kept_abstract(tower: World) -> None
     assert kept == 1 + 3 + 3 + 4  # floors [2], [3, 4, 5], [3, 4, 5], [2, 3, 4, 5]
 
 
+@pytest.mark.parametrize("slip", [0.1, 0.3])
+def test_no_abstract_floor_ends_in_two_rooms_of_a_floor_beside_it(slip: float) -> None:
+    # Where every cell moves up and down, a floor's option back down ends all over the
+    # floor below: a room there chose its option up into the abstract floor, valued at the
+    # floor's average, and the floor's option came straight back down (REVIEW F1: 6,029.7
+    # expected steps at slip 0.1, 1,111.6 at 0.3, against rooms only 34.00 / 45.98 and
+    # P-MDP's 33.67 / 43.03). Such a floor keeps its rooms.
+    world = worlds.grid(8, 8, 6, 3, connection="open")
+    text = "F (cell_24_4_1 & F (floor_5 & F floor_4))"
+    a = apmdp.plan(world, text, slip=slip)
+    p = apmdp.plan(world, text, method="pmdp", slip=slip)
+    assert a.success_probability == p.success_probability == 1.0 and not a.stats.fallbacks
+    assert a.expected_steps is not None and p.expected_steps is not None
+    assert a.expected_steps <= p.expected_steps * 1.10
+    assert "2" not in a.stats.levels_used
+
+
 def test_floors_are_kept_abstract_only_where_they_pay(e2: World) -> None:
     # E2's first edge of "F room_30": floor 2 qualifies by its rooms (as on the tower) but
     # would replace 6 room states by one in a semi-MDP of hundreds of cells

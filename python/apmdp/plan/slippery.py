@@ -815,6 +815,25 @@ def _collapsed_floors(
     fails[real] = ~stay.at(ex[real]) & ~goal.at(ex[real])
     whole[np.unique(wf.block[cand[own[fails]]])] = False
     whole &= np.bincount(wf.block[usable], minlength=nf) > 0
+    # An abstract floor's option that ends in a floor kept as rooms must end in one room
+    # of it: its exits average over all its entries, so from a room beside the floor the
+    # run could step in and come back out in another room, "elsewhere on average" (where
+    # every cell moves up and down, a room's option up and the floor's option straight back
+    # down cycled, 6,030 expected steps against P-MDP's 34); floors kept as rooms spread,
+    # so this runs until no abstract floor's option ends in two rooms of one.
+    boc = ctx.hierarchy.block_of_cell(1)
+    foc = ctx.hierarchy.block_of_cell(2)
+    opt, cell = cand[own[real]], ex[real]
+    while whole.any():
+        keep = whole[wf.block[opt]] & ~whole[foc[cell]]
+        pairs = np.unique(np.stack([opt[keep], boc[cell[keep]].astype(np.int64)]), axis=1)
+        spread = np.bincount(pairs[0], minlength=wf.n_options) > 1
+        if not spread.any():
+            break
+        whole[np.unique(wf.block[spread])] = False
+    saved = int(np.bincount(floor_of[pure], minlength=nf)[whole].sum()) - int(whole.sum())
+    if saved < FLOOR_GAIN * (2 + int(pure.sum()) + cells_expanded):
+        return _Floors(none.floors, None, none.used, built)
     used = np.flatnonzero(usable & whole[wf.block]).astype(np.int64)
     return _Floors(np.flatnonzero(whole).astype(np.int64), wf, used, built)
 
