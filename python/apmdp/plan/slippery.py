@@ -24,10 +24,10 @@ An automaton edge ``q -> q2`` (goal cells G, stay cells S) is then a hybrid semi
 - a floor all of whose rooms, and all of whose neighbouring floors' rooms, are pure stay
   rooms is one abstract state instead, whose actions are its floor options
   (:func:`_collapsed_floors`), where that removes at least :data:`FLOOR_GAIN` of the
-  semi-MDP's states. The neighbours' condition keeps a cell that chooses its move away
-  from an abstract floor: a floor's option averages over its entry cells, so such a cell
-  could step in and back out "elsewhere on average", an exit the real walk, back where it
-  stepped in, never takes.
+  semi-MDP's states. A floor's option averages over its entry cells, so a block beside an
+  abstract floor could step in and back out "elsewhere on average", an exit the real walk,
+  back where it stepped in, never takes: hence no expanded room on a neighbouring floor,
+  and no option of an abstract floor that ends in two rooms of a floor kept as rooms.
 
 It is solved over all its states (for the task's first edge: over the rooms a run from the
 start can reach), so its policy is defined wherever the robot can be. It is then solved
@@ -778,7 +778,8 @@ def _collapsed_floors(
     and all of whose neighbouring floors' rooms too, is one state whose rows are its usable
     floor options: toward a floor with a stay or goal cell, with a finite mean and not
     always stuck. A floor one of whose usable options may end on a failure cell keeps its
-    rooms, as does a floor without a usable option. Floors are kept abstract only when they
+    rooms, as does a floor without a usable option and one with an option that ends in two
+    rooms of a floor kept as rooms. Floors are kept abstract only when they
     remove at least :data:`FLOOR_GAIN` of the semi-MDP's states (its pure rooms and about
     ``cells_expanded`` cells); the floors' options are built (and kept by the context) only
     then.
