@@ -794,7 +794,8 @@ def _collapsed_floors(
     # ... and so are those of its neighbouring floors: a floor's option averages over its
     # entry cells, so a cell that chooses its move (an expanded room's) beside it could
     # step in and back out "somewhere else on average" (an exit that the real walk, back
-    # where it stepped in, never takes); pure rooms are one state each and cannot
+    # where it stepped in, never takes); a pure room beside it is one state, and could do
+    # the same only where the floor's option ends in two rooms (ruled out below)
     edges = np.asarray(h.graph(2).edges, dtype=np.int64).reshape(-1, 2)
     beside = np.zeros(nf, dtype=bool)
     np.logical_or.at(beside, edges[:, 0], ~whole[edges[:, 1]])
