@@ -695,32 +695,16 @@ def solve_edge(
     policy = lex.policy
 
     cell_policy = np.full(world.n_cells, -1, dtype=np.int8)
-    choice: dict[int, int] = {}
-    if n_pure:
-        row = policy[2 : 2 + n_pure]
-        ok = (row >= 0) & has
-        # the chosen row of room i is its row-th usable option
-        start_of = np.searchsorted(rs[:n_room_rows] - 2, np.arange(n_pure))
-        chosen = used[start_of[ok] + row[ok]]
-        choice = dict(zip(wo.block[chosen].tolist(), wo.local[chosen].tolist(), strict=True))
-        # every cell of a pure room takes its room's chosen option's action
-        local = np.full(nb, -1, dtype=np.int64)
-        local[wo.block[chosen]] = wo.local[chosen]
-        per_cell = local[boc]
-        sel = np.flatnonzero(per_cell >= 0)
-        cell_policy[sel] = wo.actions_at(sel, per_cell[sel])
+    # every cell of an abstract room (floor) takes its chosen option's (floor option's) action
+    choice = _act_by_options(
+        cell_policy, wo, policy[2 : 2 + n_pure], 2, rs[:n_room_rows], used[:n_room_rows], has
+    )
     floor_choice: dict[int, int] = {}
     if wf is not None and n_floor:
-        # every cell of a collapsed floor takes its floor's chosen floor option's action
-        row = policy[2 + n_pure : layout.base]
         first = 2 + n_pure
-        start_of = np.searchsorted(rs[n_room_rows:] - first, np.arange(n_floor))
-        ok = row >= 0
-        chosen = f_used[start_of[ok] + row[ok]]
-        floor_choice = dict(zip(wf.block[chosen].tolist(), wf.local[chosen].tolist(), strict=True))
-        sel = wf.block_cells(wf.block[chosen])
-        per_cell = np.repeat(wf.local[chosen], np.diff(wf.cell_ptr)[wf.block[chosen]])
-        cell_policy[sel] = wf.actions_at(sel, per_cell)
+        floor_choice = _act_by_options(
+            cell_policy, wf, policy[first : layout.base], first, rs[n_room_rows:], f_used, None
+        )
     if expanded.shape[0]:
         chose = policy[layout.base :]
         cell_policy[expanded] = np.where(follows < 0, chose, follows).astype(np.int8)
@@ -747,6 +731,38 @@ def solve_edge(
     own = (time.perf_counter() - t0) - (t2 - t1) - (ctx.build_seconds - built_before)
     stats.add_time("build", own)
     return sol
+
+
+def _act_by_options(
+    cell_policy: NDArray[np.int8],
+    options: WorldOptions,
+    rows: NDArray[np.int64],
+    first: int,
+    option_state: NDArray[np.int64],
+    used: NDArray[np.int64],
+    has: NDArray[np.bool_] | None,
+) -> dict[int, int]:
+    """The options that abstract states ``first, first + 1, ...`` chose, acted out.
+
+    State ``first + i``'s chosen row ``rows[i]`` (-1: none) is its ``rows[i]``-th option
+    among ``used`` (whose states are ``option_state``, non-decreasing); ``has[i]`` says
+    whether it has an option at all (its one row leads to the failure otherwise). Every
+    cell of a chosen option's block takes the option's action in ``cell_policy``.
+
+    Returns:
+        ``{block: index of the chosen option among the block's}``.
+    """
+    ok = rows >= 0
+    if has is not None:
+        ok &= has
+    start_of = np.searchsorted(option_state - first, np.arange(rows.shape[0]))
+    chosen = used[start_of[ok] + rows[ok]]
+    blocks, local = options.block[chosen], options.local[chosen]
+    cells = options.block_cells(blocks)
+    cell_policy[cells] = options.actions_at(
+        cells, np.repeat(local, np.diff(options.cell_ptr)[blocks])
+    )
+    return dict(zip(blocks.tolist(), local.tolist(), strict=True))
 
 
 class _Floors(NamedTuple):
